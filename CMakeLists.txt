@@ -1,0 +1,30 @@
+cmake_minimum_required(VERSION 3.25)
+project(qrlandmark VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "QR-code artificial landmarks for indoor service robots")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(QRL_WERROR "Treat warnings as errors" OFF)
+option(QRL_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(QRL_BUILD_TESTS "Build the tests" ON)
+option(QRL_BUILD_BENCH "Build the benchmarks" ON)
+
+include(cmake/Dependencies.cmake)
+include(cmake/Stage.cmake)
+
+add_subdirectory(src)
+add_subdirectory(apps/qrlandmark)
+if(QRL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(QRL_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

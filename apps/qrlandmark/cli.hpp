@@ -1,0 +1,24 @@
+// The qrlandmark command-line tool: each subcommand lives in its own cmd_*.cpp and registers
+// itself with a static Registrar, so commands are added without touching main.cpp.
+//
+// Conventions (every command): --help; exit 0 on success, 1 on a runtime failure, 2 on a usage
+// error; errors on stderr naming what is wrong; outputs written atomically.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <string>
+
+namespace qrl::cli {
+
+using Setup = std::function<void(CLI::App& root)>;
+
+struct Registrar {
+  // `order` sorts the commands in --help.
+  Registrar(int order, Setup setup);
+};
+
+// Progress and warnings go to stderr.
+void warn(const std::string& message);
+
+}  // namespace qrl::cli

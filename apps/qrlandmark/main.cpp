@@ -1,0 +1,48 @@
+#include <algorithm>
+#include <iostream>
+#include <vector>
+
+#include "cli.hpp"
+#include "qrlandmark/common.hpp"
+
+namespace qrl::cli {
+namespace {
+std::vector<std::pair<int, Setup>>& registry() {
+  static std::vector<std::pair<int, Setup>> r;
+  return r;
+}
+}  // namespace
+
+Registrar::Registrar(int order, Setup setup) { registry().emplace_back(order, std::move(setup)); }
+
+void warn(const std::string& message) { std::cerr << "qrlandmark: warning: " << message << "\n"; }
+
+}  // namespace qrl::cli
+
+int main(int argc, char** argv) {
+  CLI::App app{"qrlandmark: QR-code artificial landmarks for indoor service robots"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "qrlandmark 0.1.0");
+  auto& reg = qrl::cli::registry();
+  std::stable_sort(reg.begin(), reg.end(), [](auto& a, auto& b) { return a.first < b.first; });
+  for (auto& [order, setup] : reg) setup(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::cerr << "qrlandmark: usage error: " << e.what() << "\n(run with --help for usage)\n";
+    return 2;
+  } catch (const qrl::UsageError& e) {
+    std::cerr << "qrlandmark: usage error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "qrlandmark: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

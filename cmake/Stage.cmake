@@ -1,0 +1,45 @@
+# Warnings and sanitizers for the project's own targets.
+add_library(qrl_build_flags INTERFACE)
+target_compile_options(qrl_build_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wno-unused-parameter)
+if(QRL_WERROR)
+  target_compile_options(qrl_build_flags INTERFACE -Werror)
+endif()
+if(QRL_SANITIZE)
+  target_compile_options(qrl_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                         -fno-sanitize-recover=undefined)
+  target_link_options(qrl_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+# qrl_stage(NAME DEPS ...): the library of one pipeline stage, built from src/NAME/*.cpp.
+function(qrl_stage name)
+  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cpp")
+  if(NOT sources)
+    message(STATUS "stage ${name}: no sources yet, skipped")
+    return()
+  endif()
+  add_library(qrl_${name} STATIC ${sources})
+  target_include_directories(qrl_${name}
+    PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
+    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(qrl_${name} PUBLIC ${ARG_DEPS} PRIVATE $<BUILD_INTERFACE:qrl_build_flags>)
+  set_property(GLOBAL APPEND PROPERTY QRL_STAGES qrl_${name})
+endfunction()
+
+# qrl_test(STAGE DEPS ...): tests/STAGE/*_test.cpp as one GoogleTest binary test_STAGE.
+function(qrl_test stage)
+  cmake_parse_arguments(ARG "" "" "DEPS;LABELS" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*_test.cpp")
+  if(NOT sources)
+    return()
+  endif()
+  add_executable(test_${stage} ${sources})
+  target_link_libraries(test_${stage} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main qrl_build_flags)
+  target_include_directories(test_${stage} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(test_${stage} PRIVATE
+    QRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    QRL_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    QRL_CLI_PATH="$<TARGET_FILE:qrlandmark_cli>")
+  add_dependencies(test_${stage} qrlandmark_cli)
+  gtest_discover_tests(test_${stage} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "${stage};${ARG_LABELS}")
+endfunction()

@@ -1,0 +1,42 @@
+// qrlandmark: common vocabulary of every stage: errors, atomic file output, units.
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+namespace qrl {
+
+// Thrown for misuse of the API and for runtime failures the caller cannot act on (an unreadable
+// file, a failed write). Expected failures (nothing detected, a malformed payload) are values.
+class Error : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Thrown by command-line parsing helpers for a bad option value (exit code 2 in the CLI).
+class UsageError : public Error {
+ public:
+  using Error::Error;
+};
+
+// Writes `bytes` to `path` atomically: to a temporary file in the same folder, flushed, then
+// renamed over `path`. A crash or error never leaves a half-written `path`. Throws qrl::Error.
+void write_file_atomic(const std::filesystem::path& path, std::string_view bytes);
+
+// Like write_file_atomic, for writers that need a file name (cairo, OpenCV): `write(tmp)` must
+// create the file `tmp`; on success it is renamed to `path`, on any failure it is removed.
+void write_file_atomic_with(const std::filesystem::path& path,
+                            const std::function<void(const std::filesystem::path& tmp)>& write);
+
+// Reads a whole file. Throws qrl::Error naming the file when it cannot be read.
+std::string read_file(const std::filesystem::path& path);
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double deg2rad(double deg) { return deg * kPi / 180.0; }
+constexpr double rad2deg(double rad) { return rad * 180.0 / kPi; }
+
+}  // namespace qrl

@@ -1,0 +1,8 @@
+include(GoogleTest)
+qrl_test(common   DEPS qrl_common)
+qrl_test(payload  DEPS qrl_payload)
+qrl_test(marker   DEPS qrl_marker ZXing::ZXing)
+qrl_test(camera   DEPS qrl_camera opencv_calib3d)
+qrl_test(pose     DEPS qrl_pose opencv_calib3d)
+qrl_test(imaging  DEPS qrl_imaging)
+qrl_test(cli      DEPS qrlandmark ZXing::ZXing nlohmann_json::nlohmann_json)
