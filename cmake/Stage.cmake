@@ -40,6 +40,5 @@ function(qrl_test stage)
     QRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     QRL_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
     QRL_CLI_PATH="$<TARGET_FILE:qrlandmark_cli>")
-  add_dependencies(test_${stage} qrlandmark_cli)
   gtest_discover_tests(test_${stage} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "${stage};${ARG_LABELS}")
 endfunction()

@@ -18,6 +18,10 @@ struct Registrar {
   Registrar(int order, Setup setup);
 };
 
+// The subcommand `name` of `parent`, created on first use: lets several files add children to a
+// shared group such as `eval` (eval pose, eval detect, eval servo) or `calibrate`.
+CLI::App& group(CLI::App& parent, const std::string& name, const std::string& description);
+
 // Progress and warnings go to stderr.
 void warn(const std::string& message);
 

@@ -15,6 +15,15 @@ std::vector<std::pair<int, Setup>>& registry() {
 
 Registrar::Registrar(int order, Setup setup) { registry().emplace_back(order, std::move(setup)); }
 
+CLI::App& group(CLI::App& parent, const std::string& name, const std::string& description) {
+  for (CLI::App* sub : parent.get_subcommands([](CLI::App*) { return true; })) {
+    if (sub->get_name() == name) return *sub;
+  }
+  CLI::App* sub = parent.add_subcommand(name, description);
+  sub->require_subcommand(1);
+  return *sub;
+}
+
 void warn(const std::string& message) { std::cerr << "qrlandmark: warning: " << message << "\n"; }
 
 }  // namespace qrl::cli

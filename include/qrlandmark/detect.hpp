@@ -1,0 +1,106 @@
+// qrlandmark detect stage: finds landmarks in an image and reads them (paper sections 1.2 and 4.2).
+//
+//   step 1 (far)  rings:   concentric ellipses of the black ring, sub-pixel, perspective-corrected
+//                          centre, coarse range and bearing; works where the frame is too small
+//   step 2 (near) frame:   sub-pixel edge points of the square frame's 4 sides, robust line fits,
+//                          corners as line intersections, P1..P4 from the ring's orientation notch
+//   step 3        pose:    both planar-ambiguity branches (pose stage), the branch chosen by the
+//                          rings' edges, flagged where it cannot be told
+//   step 4 (read) decode:  QR modules sampled through the frame homography, decoded with zxing-cpp
+//                          (and the raw region), payload parsed strictly
+//
+// Images are 8-bit grey (CV_8UC1) or BGR (CV_8UC3, converted to grey). Pixel convention: OpenCV's
+// (pixel centres at integer coordinates), as the camera stage. docs/detect.md explains the design.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "qrlandmark/camera.hpp"
+#include "qrlandmark/marker.hpp"
+#include "qrlandmark/payload.hpp"
+#include "qrlandmark/pose.hpp"
+
+namespace qrl::detect {
+
+struct Options {
+  marker::Geometry geometry;        // the printed landmark (scale!)
+  // step 1
+  double min_ring_radius_px = 2.5;  // smallest outer ring radius searched (px)
+  double ring_ratio_tolerance = 0.12;  // |measured inner/outer radius ratio - standard| / standard
+  // step 2
+  double min_frame_side_px = 8.0;   // below this, stop at the rings
+  double min_notch_contrast = 0.25; // orientation notch: (notch - ring) / (paper - ink) at least
+  // step 3
+  double corner_sigma_px = 0.0;     // corner noise for the covariance; 0 = from the line-fit residuals
+  // step 4
+  bool decode = true;
+  bool decode_raw = true;           // also try zxing-cpp on the raw region
+  // debugging
+  bool keep_rejected = false;       // fill Detections::rejected
+  std::string validate() const;     // empty when valid, else names the bad field
+};
+
+enum class Stage { Rings, Frame, Decoded };
+const char* to_string(Stage stage);
+
+struct Ellipse {
+  Eigen::Vector2d center = Eigen::Vector2d::Zero();  // px (distorted image)
+  double semi_major = 0, semi_minor = 0;             // px
+  double angle = 0;                                  // rad, of the major axis from +u
+  double fit_rms_px = 0;                             // edge points' distance to the ellipse
+  int points = 0;
+};
+
+struct Landmark {
+  Stage stage = Stage::Rings;
+  // step 1
+  Eigen::Vector2d ring_center_px = Eigen::Vector2d::Zero();  // image of the rings' centre
+  Ellipse outer, inner;                                      // the ring's two edges
+  double range_m = 0;                                        // coarse, from the ring size
+  Eigen::Vector3d bearing = Eigen::Vector3d::UnitZ();        // unit ray to the centre (optical frame)
+  // step 2
+  std::array<Eigen::Vector2d, 4> corners_px{};  // P1..P4, distorted image pixels
+  double notch_contrast = 0;
+  double line_fit_rms_px = 0;
+  // step 3
+  std::optional<pose::PoseEstimate> pose;  // best = the chosen branch
+  bool ambiguous = false;
+  double ring_rms_best_px = 0, ring_rms_alternative_px = 0;  // ring edges against each branch
+  // step 4
+  std::string payload_text;                // decoded text (empty if not decoded)
+  std::optional<payload::Payload> fields;  // parsed payload
+  std::string read_error;                  // why reading failed, or the payload's parse error
+  int qr_version = 0;
+};
+
+struct Rejected {
+  Eigen::Vector2d where = Eigen::Vector2d::Zero();
+  std::string reason;
+};
+
+struct Timing {  // milliseconds per step
+  double prepare = 0, rings = 0, frame = 0, pose = 0, read = 0, total = 0;
+};
+
+struct Detections {
+  std::vector<Landmark> landmarks;
+  std::vector<Rejected> rejected;  // only with Options::keep_rejected
+  Timing timing;
+};
+
+// Finds every landmark in `image` (one driver calling the steps in order). Throws qrl::Error for an
+// empty image, an unsupported type, or a camera whose size does not match the image.
+Detections detect(const cv::Mat& image, const camera::Camera& camera, const Options& options = {});
+
+// Draws the rings, the labelled corners, the axes and the decoded text on a BGR copy of `image`.
+cv::Mat annotate(const cv::Mat& image, const camera::Camera& camera, const Detections& detections,
+                 const Options& options = {});
+
+}  // namespace qrl::detect

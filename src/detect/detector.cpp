@@ -1,0 +1,241 @@
+// The detector's driver: the four steps in order, with a time profile.
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "internal.hpp"
+#include "qrlandmark/common.hpp"
+
+namespace qrl::detect {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+}  // namespace
+
+const char* to_string(Stage stage) {
+  switch (stage) {
+    case Stage::Rings: return "rings";
+    case Stage::Frame: return "frame";
+    case Stage::Decoded: return "decoded";
+  }
+  return "?";
+}
+
+std::string Options::validate() const {
+  if (std::string g = geometry.validate(); !g.empty()) return "geometry: " + g;
+  if (!(min_ring_radius_px >= 1.5)) return "min_ring_radius_px must be >= 1.5";
+  if (!(ring_ratio_tolerance > 0 && ring_ratio_tolerance < 0.5)) return "ring_ratio_tolerance must be in (0, 0.5)";
+  if (!(min_frame_side_px >= 4)) return "min_frame_side_px must be >= 4";
+  if (!(min_notch_contrast > 0 && min_notch_contrast < 1)) return "min_notch_contrast must be in (0, 1)";
+  if (!(corner_sigma_px >= 0)) return "corner_sigma_px must be >= 0";
+  return {};
+}
+
+Detections detect(const cv::Mat& image, const camera::Camera& camera, const Options& options) {
+  const auto t_start = Clock::now();
+  if (image.empty()) throw Error("detect: the image is empty");
+  if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3 && image.channels() != 4)) {
+    throw Error("detect: unsupported image type (need 8-bit grey, BGR or BGRA)");
+  }
+  if (image.cols != camera.width || image.rows != camera.height) {
+    throw Error("detect: the image is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                " but the camera '" + camera.name + "' is " + std::to_string(camera.width) + "x" +
+                std::to_string(camera.height));
+  }
+  if (std::string why = options.validate(); !why.empty()) throw Error("detect: options: " + why);
+  Detections out;
+  std::vector<Rejected>* rejected = options.keep_rejected ? &out.rejected : nullptr;
+  const marker::Geometry& g = options.geometry;
+
+  // step 0: grey
+  cv::Mat gray;
+  if (image.channels() == 1) {
+    gray = image;
+  } else {
+    cv::cvtColor(image, gray, image.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
+  }
+  out.timing.prepare = ms_since(t_start);
+
+  // step 1: rings
+  auto t = Clock::now();
+  std::vector<internal::RingCandidate> rings = internal::find_rings(gray, options, rejected);
+  out.timing.rings = ms_since(t);
+
+  for (const auto& ring : rings) {
+    Landmark lm;
+    lm.stage = Stage::Rings;
+    lm.outer = ring.outer;
+    lm.inner = ring.inner;
+    lm.ring_center_px = ring.center_px;
+    lm.bearing = camera.unproject(ring.center_px);
+    const double r_px = ring.outer.semi_major;
+    lm.range_m = camera.fx() * g.s(g.ring_outer_radius) / r_px;
+
+    // step 2: frame
+    t = Clock::now();
+    std::string why;
+    auto frame = internal::find_frame(gray, camera, ring, options, &why);
+    out.timing.frame += ms_since(t);
+    if (!frame) {
+      if (rejected && !why.empty()) rejected->push_back({ring.center_px, why});
+      out.landmarks.push_back(std::move(lm));
+      continue;
+    }
+    lm.stage = Stage::Frame;
+    lm.corners_px = frame->corners_px;
+    lm.notch_contrast = frame->notch_contrast;
+    lm.line_fit_rms_px = frame->line_rms_px;
+
+    // step 3: pose, both branches; the ring's edges choose between them
+    t = Clock::now();
+    const auto P = g.corners();
+    std::array<double, 4> sig;
+    for (int i = 0; i < 4; ++i)
+      sig[i] = options.corner_sigma_px > 0 ? options.corner_sigma_px : std::max(0.02, frame->corner_sigma_px[i]);
+    pose::PlaneObservations obs;
+    obs.image_px = frame->corners_undistorted;
+    obs.landmark_points = P;
+    obs.K = camera.K;
+    obs.sigma_px = sig;
+    pose::RefineOptions ropt;
+    pose::PoseEstimate est = pose::estimate(obs, ropt);
+    if (est.ok()) {
+      // Both branches refined jointly on the corners and the ring's edges; the lower chi2 wins.
+      internal::JointInput jin;
+      jin.K = camera.K;
+      jin.landmark_corners = P;
+      jin.corners = frame->corners_undistorted;
+      jin.corner_sigma = sig;
+      auto undist = [&](const std::vector<Eigen::Vector2d>& pts) {
+        std::vector<Eigen::Vector2d> u;
+        u.reserve(pts.size());
+        for (const auto& p : pts) u.push_back(camera.has_distortion() ? camera.undistort_pixel(p).point : p);
+        return u;
+      };
+      jin.outer_edge = undist(ring.outer_edge);
+      jin.inner_edge = undist(ring.inner_edge);
+      jin.outer_radius = g.s(g.ring_outer_radius);
+      jin.inner_radius = g.s(g.ring_inner_radius);
+      jin.edge_sigma = std::max(0.05, ring.outer.fit_rms_px);
+      internal::JointResult jb = internal::refine_joint(jin, est.best.cam_T_landmark);
+      internal::JointResult ja;
+      if (est.alternative) ja = internal::refine_joint(jin, est.alternative->cam_T_landmark);
+      if (jb.ok || ja.ok) {
+        const bool take_alt = ja.ok && (!jb.ok || ja.chi2 < jb.chi2);
+        const internal::JointResult& win = take_alt ? ja : jb;
+        const internal::JointResult& lose = take_alt ? jb : ja;
+        auto solution = [&](const internal::JointResult& j) {
+          pose::Solution sol;
+          sol.cam_T_landmark = j.cam_T_landmark;
+          sol.rms_error_px = pose::rms_reprojection_error(obs, j.cam_T_landmark);
+          sol.chi2 = j.chi2;
+          sol.iterations = j.iterations;
+          sol.termination = pose::Termination::Cost;
+          return sol;
+        };
+        est.best = solution(win);
+        est.covariance = win.covariance;
+        lm.ring_rms_best_px = win.ring_rms_px;
+        // The other branch, unless it converged onto the same pose.
+        if (lose.ok && pose::rotation_error(lose.cam_T_landmark, win.cam_T_landmark) > 1e-3) {
+          est.alternative = solution(lose);
+          lm.ring_rms_alternative_px = lose.ring_rms_px;
+          const double evidence = lose.chi2 - win.chi2;
+          est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, est.alternative->rms_error_px);
+          est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * evidence));
+          lm.ambiguous = est.alternative_probability > ropt.max_alternative_probability;
+        } else {
+          est.alternative.reset();
+          est.alternative_probability = 0;
+          est.ambiguity_ratio = 0;
+          lm.ambiguous = false;
+        }
+      }
+      est.ambiguous = lm.ambiguous;
+      // Report the corners of the refined pose: they use every edge point of the landmark.
+      for (int i = 0; i < 4; ++i) {
+        const Eigen::Vector3d pc = est.best.cam_T_landmark * P[i];
+        if (pc.z() > 0) lm.corners_px[i] = camera.project(pc);
+      }
+      lm.ring_center_px = camera.project(est.best.cam_T_landmark.translation());
+      lm.pose = est;
+    }
+    out.timing.pose += ms_since(t);
+
+    // step 4: read
+    if (options.decode) {
+      t = Clock::now();
+      const Eigen::Matrix3d H = internal::corner_homography(frame->corners_undistorted, g);
+      internal::ReadResult rr = internal::read_qr(gray, camera, H, ring, options);
+      if (!rr.text.empty()) {
+        lm.payload_text = rr.text;
+        lm.qr_version = rr.version;
+        auto parsed = payload::parse(rr.text);
+        if (parsed) {
+          lm.fields = *parsed.value;
+          lm.stage = Stage::Decoded;
+        } else {
+          lm.read_error = "payload: " + parsed.error.to_string();
+        }
+      } else {
+        lm.read_error = rr.error;
+      }
+      out.timing.read += ms_since(t);
+    }
+    out.landmarks.push_back(std::move(lm));
+  }
+  out.timing.total = ms_since(t_start);
+  return out;
+}
+
+cv::Mat annotate(const cv::Mat& image, const camera::Camera& camera, const Detections& detections,
+                 const Options& options) {
+  cv::Mat out;
+  if (image.channels() == 1) {
+    cv::cvtColor(image, out, cv::COLOR_GRAY2BGR);
+  } else if (image.channels() == 4) {
+    cv::cvtColor(image, out, cv::COLOR_BGRA2BGR);
+  } else {
+    out = image.clone();
+  }
+  auto P = [](const Eigen::Vector2d& p) { return cv::Point2d(p.x(), p.y()); };
+  const int shift = 0;
+  for (const auto& lm : detections.landmarks) {
+    for (const Ellipse* e : {&lm.outer, &lm.inner}) {
+      if (e->points == 0) continue;
+      cv::ellipse(out, cv::RotatedRect(cv::Point2f(e->center.x(), e->center.y()),
+                                       cv::Size2f(2 * e->semi_major, 2 * e->semi_minor), e->angle * 180 / M_PI),
+                  cv::Scalar(0, 200, 255), 1, cv::LINE_AA);
+    }
+    cv::drawMarker(out, P(lm.ring_center_px), cv::Scalar(0, 200, 255), cv::MARKER_CROSS, 8, 1);
+    if (lm.stage == Stage::Rings) continue;
+    for (int i = 0; i < 4; ++i) {
+      cv::line(out, P(lm.corners_px[i]), P(lm.corners_px[(i + 1) % 4]), cv::Scalar(0, 255, 0), 1, cv::LINE_AA, shift);
+      cv::putText(out, "P" + std::to_string(i + 1), P(lm.corners_px[i]) + cv::Point2d(3, -3), cv::FONT_HERSHEY_SIMPLEX,
+                  0.4, cv::Scalar(0, 255, 0), 1, cv::LINE_AA);
+    }
+    if (lm.pose) {
+      const Eigen::Isometry3d& T = lm.pose->best.cam_T_landmark;
+      const double L = 0.5 * options.geometry.side();
+      const Eigen::Vector3d o = T * Eigen::Vector3d::Zero();
+      const Eigen::Vector3d axes[3] = {T * Eigen::Vector3d(L, 0, 0), T * Eigen::Vector3d(0, L, 0),
+                                       T * Eigen::Vector3d(0, 0, L)};
+      const cv::Scalar col[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
+      auto po = camera.try_project(o);
+      for (int k = 0; k < 3; ++k) {
+        auto pa = camera.try_project(axes[k]);
+        if (po && pa) cv::arrowedLine(out, P(*po), P(*pa), col[k], 2, cv::LINE_AA, 0, 0.15);
+      }
+    }
+    std::string label = lm.stage == Stage::Decoded ? lm.payload_text.substr(0, 40) : std::string("frame");
+    cv::putText(out, label, P(lm.corners_px[2]) + cv::Point2d(0, -8), cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                cv::Scalar(255, 0, 255), 1, cv::LINE_AA);
+  }
+  return out;
+}
+
+}  // namespace qrl::detect

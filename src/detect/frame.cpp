@@ -1,0 +1,332 @@
+// Step 2 (near): the square frame inside the ring.
+//
+// Inside the ring's inner edge, the frame (with the QR code merged into it at a distance) is the
+// dark component around the centre; its convex hull reduced to 4 vertices gives the sides. Each side
+// is then measured properly: sub-pixel edge points along its normal (paper outside, black stroke
+// inside), undistorted, a robust total-least-squares line per side, corners as the intersections of
+// adjacent lines. The labels P1..P4 come from the ring's orientation notch, sampled through the
+// homography of each of the 4 cyclic labellings.
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "internal.hpp"
+
+namespace qrl::detect::internal {
+namespace {
+
+struct Line {  // n . x = d, |n| = 1
+  Eigen::Vector2d n = Eigen::Vector2d::UnitX();
+  double d = 0;
+  double rms = 0;
+  double var_offset_at(const Eigen::Vector2d& p) const {  // variance of the line's offset at p
+    const Eigen::Vector2d t(-n.y(), n.x());
+    const double s = t.dot(p - mean);
+    return rms * rms * (1.0 / std::max(1, count) + s * s / std::max(1e-9, spread));
+  }
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  double spread = 0;  // sum of squared positions along the line
+  int count = 0;
+};
+
+// Total least squares with Tukey reweighting.
+std::optional<Line> fit_line(const std::vector<Eigen::Vector2d>& pts) {
+  if (pts.size() < 4) return std::nullopt;
+  std::vector<double> w(pts.size(), 1.0);
+  Line line;
+  for (int iter = 0; iter < 5; ++iter) {
+    double sw = 0;
+    Eigen::Vector2d m = Eigen::Vector2d::Zero();
+    for (size_t i = 0; i < pts.size(); ++i) {
+      sw += w[i];
+      m += w[i] * pts[i];
+    }
+    if (sw < 3) return std::nullopt;
+    m /= sw;
+    Eigen::Matrix2d C = Eigen::Matrix2d::Zero();
+    for (size_t i = 0; i < pts.size(); ++i) C += w[i] * (pts[i] - m) * (pts[i] - m).transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(C);
+    line.n = es.eigenvectors().col(0);
+    line.d = line.n.dot(m);
+    line.mean = m;
+    // Robust scale.
+    std::vector<double> r(pts.size());
+    for (size_t i = 0; i < pts.size(); ++i) r[i] = std::abs(line.n.dot(pts[i]) - line.d);
+    std::vector<double> s = r;
+    std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+    const double sigma = std::max(0.02, 1.4826 * s[s.size() / 2]);
+    const double c = 4.685 * sigma;
+    for (size_t i = 0; i < pts.size(); ++i) {
+      const double u = r[i] / c;
+      w[i] = u < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
+    }
+  }
+  double ss = 0, sw = 0, spread = 0;
+  const Eigen::Vector2d t(-line.n.y(), line.n.x());
+  int cnt = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (w[i] <= 0) continue;
+    const double r = line.n.dot(pts[i]) - line.d;
+    ss += w[i] * r * r;
+    sw += w[i];
+    const double s = t.dot(pts[i] - line.mean);
+    spread += s * s;
+    ++cnt;
+  }
+  line.rms = std::sqrt(ss / std::max(1e-9, sw));
+  line.spread = spread;
+  line.count = cnt;
+  if (cnt < 4) return std::nullopt;
+  return line;
+}
+
+std::optional<Eigen::Vector2d> intersect(const Line& a, const Line& b) {
+  Eigen::Matrix2d A;
+  A << a.n.transpose(), b.n.transpose();
+  if (std::abs(A.determinant()) < 1e-6) return std::nullopt;
+  return A.inverse() * Eigen::Vector2d(a.d, b.d);
+}
+
+Eigen::Vector2d to_image(const camera::Camera& cam, const Eigen::Vector2d& undist) {
+  if (!cam.has_distortion()) return undist;
+  return cam.to_pixel(cam.distort(cam.to_normalised(undist)));
+}
+Eigen::Vector2d to_undistorted(const camera::Camera& cam, const Eigen::Vector2d& px) {
+  if (!cam.has_distortion()) return px;
+  return cam.undistort_pixel(px).point;
+}
+
+// The frame's outline from a threshold between the ring's ink and paper levels: the dark component
+// around the centre inside the ring's inner edge, its convex hull reduced to 4 vertices.
+std::optional<std::array<Eigen::Vector2d, 4>> outline_quad(const cv::Mat& gray, const RingCandidate& ring,
+                                                           const marker::Geometry& g, std::string* why_not) {
+  auto fail_q = [&](const char* why) -> std::optional<std::array<Eigen::Vector2d, 4>> {
+    if (why_not) *why_not = why;
+    return std::nullopt;
+  };
+  const double ratio_in = g.ring_inner_radius / g.ring_outer_radius;
+  // --- the dark component around the centre, inside the ring's inner edge
+  const double mask_ratio = 0.5 * (ratio_in + g.frame_side / std::sqrt(2.0) / g.ring_outer_radius) + 0.01;
+  const Ellipse& o = ring.outer;
+  cv::Rect roi(static_cast<int>(std::floor(o.center.x() - o.semi_major * mask_ratio - 2)),
+               static_cast<int>(std::floor(o.center.y() - o.semi_major * mask_ratio - 2)),
+               static_cast<int>(std::ceil(2 * o.semi_major * mask_ratio + 5)),
+               static_cast<int>(std::ceil(2 * o.semi_major * mask_ratio + 5)));
+  roi &= cv::Rect(0, 0, gray.cols, gray.rows);
+  if (roi.width < 6 || roi.height < 6) return fail_q("frame: region outside the image");
+  const double thresh = 0.5 * (ring.ink_level + ring.paper_level);
+  cv::Mat bin;
+  cv::threshold(gray(roi), bin, thresh, 255, cv::THRESH_BINARY_INV);
+  cv::Mat mask = cv::Mat::zeros(roi.size(), CV_8U);
+  const Eigen::Vector2d mc = ring.center_px + (o.center - ring.center_px) * mask_ratio -
+                             Eigen::Vector2d(roi.x, roi.y);
+  cv::ellipse(mask, cv::RotatedRect(cv::Point2f(mc.x(), mc.y()),
+                                    cv::Size2f(2 * o.semi_major * mask_ratio, 2 * o.semi_minor * mask_ratio),
+                                    o.angle * 180 / M_PI),
+              cv::Scalar(255), cv::FILLED);
+  bin &= mask;
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(bin, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+  const cv::Point2f centre(ring.center_px.x() - roi.x, ring.center_px.y() - roi.y);
+  int best = -1;
+  double best_area = 0;
+  for (int i = 0; i < static_cast<int>(contours.size()); ++i) {
+    const double a = cv::contourArea(contours[i]);
+    if (a > best_area && cv::pointPolygonTest(contours[i], centre, false) >= 0) {
+      best_area = a;
+      best = i;
+    }
+  }
+  if (best < 0) return fail_q("frame: no dark square around the centre");
+  // Affine-invariant area check: frame area / ring outer ellipse area.
+  const double expected_area =
+      g.frame_side * g.frame_side / (M_PI * g.ring_outer_radius * g.ring_outer_radius) * M_PI * o.semi_major * o.semi_minor;
+  if (best_area < 0.6 * expected_area || best_area > 1.35 * expected_area) return fail_q("frame: wrong size");
+  std::vector<cv::Point> hull;
+  cv::convexHull(contours[best], hull);
+  std::vector<cv::Point> quad;
+  const double perim = cv::arcLength(hull, true);
+  for (double eps = 0.02; eps <= 0.2; eps += 0.01) {
+    cv::approxPolyDP(hull, quad, eps * perim, true);
+    if (quad.size() <= 4) break;
+  }
+  if (quad.size() != 4) return fail_q("frame: not a quadrilateral");
+
+  std::array<Eigen::Vector2d, 4> q;
+  for (int i = 0; i < 4; ++i) q[i] = Eigen::Vector2d(quad[i].x + roi.x, quad[i].y + roi.y);
+  return q;
+}
+
+// The frame predicted from the ring alone, for landmarks too small for a clean outline: the outer
+// ellipse is the affine image of the circle (far away the projection is nearly affine), the notch
+// fixes the rotation, and the orientation of a front view (det < 0 from {o} to the image) fixes the
+// reflection. Corners P1..P4.
+std::optional<std::array<Eigen::Vector2d, 4>> predict_quad(const cv::Mat& gray, const RingCandidate& ring,
+                                                           const marker::Geometry& g) {
+  const Ellipse& e = ring.outer;
+  const double c = std::cos(e.angle), s = std::sin(e.angle);
+  Eigen::Matrix2d A;
+  A << c * e.semi_major, -s * e.semi_minor, s * e.semi_major, c * e.semi_minor;
+  const double rho = 0.5 * (g.ring_inner_radius + g.notch_outer_radius) / g.ring_outer_radius;
+  constexpr int kSteps = 360;
+  std::array<double, kSteps> prof{};
+  for (int i = 0; i < kSteps; ++i) {
+    const double psi = 2 * M_PI * i / kSteps;
+    const Eigen::Vector2d p = e.center + rho * A * Eigen::Vector2d(std::cos(psi), std::sin(psi));
+    const double v = sample(gray, p.x(), p.y());
+    prof[i] = std::isnan(v) ? ring.ink_level : v;
+  }
+  const int half = std::max(1, static_cast<int>(std::lround(g.notch_half_angle / (2 * M_PI) * kSteps)));
+  int best = 0;
+  double best_sum = -1;
+  for (int i = 0; i < kSteps; ++i) {
+    double sum = 0;
+    for (int k = -half; k <= half; ++k) sum += prof[(i + k + kSteps) % kSteps];
+    if (sum > best_sum) {
+      best_sum = sum;
+      best = i;
+    }
+  }
+  const double psi = 2 * M_PI * best / kSteps;
+  Eigen::Matrix2d Q;  // {o} -> circle space: a reflection whose +x goes to the notch
+  Q << std::cos(psi), std::sin(psi), std::sin(psi), -std::cos(psi);
+  const auto P = g.corners();
+  std::array<Eigen::Vector2d, 4> q;
+  for (int i = 0; i < 4; ++i) q[i] = e.center + A * Q * (P[i].head<2>() / g.s(g.ring_outer_radius));
+  return q;
+}
+
+}  // namespace
+
+Eigen::Matrix3d corner_homography(const std::array<Eigen::Vector2d, 4>& img, const marker::Geometry& geometry) {
+  const auto P = geometry.corners();
+  Eigen::Matrix<double, 8, 8> A;
+  Eigen::Matrix<double, 8, 1> b;
+  for (int i = 0; i < 4; ++i) {
+    const double X = P[i].x(), Y = P[i].y(), u = img[i].x(), v = img[i].y();
+    A.row(2 * i) << X, Y, 1, 0, 0, 0, -u * X, -u * Y;
+    A.row(2 * i + 1) << 0, 0, 0, X, Y, 1, -v * X, -v * Y;
+    b(2 * i) = u;
+    b(2 * i + 1) = v;
+  }
+  Eigen::Matrix<double, 8, 1> h = A.fullPivLu().solve(b);
+  Eigen::Matrix3d H;
+  H << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), 1.0;
+  return H;
+}
+
+std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& cam, const RingCandidate& ring,
+                                   const Options& options, std::string* why_not) {
+  auto fail = [&](const char* why) -> std::optional<FrameFit> {
+    if (why_not) *why_not = why;
+    return std::nullopt;
+  };
+  const marker::Geometry& g = options.geometry;
+  const double r_out = 0.5 * (ring.outer.semi_major + ring.outer.semi_minor);
+  const double expected_side = r_out * g.frame_side / g.ring_outer_radius;
+  if (ring.outer.semi_major * g.frame_side / g.ring_outer_radius < options.min_frame_side_px) {
+    return fail("frame: too small for corners");
+  }
+
+  std::array<Eigen::Vector2d, 4> q;
+  bool predicted = false;
+  if (auto quad = outline_quad(gray, ring, g, why_not)) {
+    q = *quad;
+  } else if (auto pred = predict_quad(gray, ring, g)) {
+    q = *pred;
+    predicted = true;
+  } else {
+    return std::nullopt;
+  }
+
+  // --- sub-pixel edges of each side, lines in undistorted pixels
+  Eigen::Vector2d qc = 0.25 * (q[0] + q[1] + q[2] + q[3]);
+  const double stroke_px = expected_side * g.frame_stroke / g.frame_side;
+  double search = std::clamp(0.6 * stroke_px + 1.0, 1.5, 8.0);
+  if (predicted) search = std::max(search, 0.08 * expected_side + 1.0);
+  std::array<Line, 4> lines;
+  FrameFit fit;
+  double rms_sum = 0;
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector2d a = q[i], b = q[(i + 1) % 4];
+    const double len = (b - a).norm();
+    Eigen::Vector2d t = (b - a) / len;
+    Eigen::Vector2d n(-t.y(), t.x());
+    if (n.dot(0.5 * (a + b) - qc) < 0) n = -n;  // outward
+    const int k = std::clamp(static_cast<int>(len / 1.0), 6, 80);
+    std::vector<Eigen::Vector2d> pts;
+    for (int j = 0; j < k; ++j) {
+      const double f = 0.12 + 0.76 * (j + 0.5) / k;
+      const Eigen::Vector2d p = a + f * (b - a);
+      // Outward the paper is bright: a dark-to-bright edge along +n.
+      auto hit = find_edge(gray, p, n, -search, search, 0.25);
+      if (!hit || hit->strength < 0.1 * (ring.paper_level - ring.ink_level)) continue;
+      pts.push_back(to_undistorted(cam, p + hit->s * n));
+    }
+    auto line = fit_line(pts);
+    if (!line) return fail("frame: a side has too few edge points");
+    lines[i] = *line;
+    rms_sum += line->rms * line->rms;
+    fit.edge_points += line->count;
+  }
+  fit.line_rms_px = std::sqrt(rms_sum / 4);
+  std::array<Eigen::Vector2d, 4> c;  // corner i between sides i-1 and i, i.e. at q[i]
+  std::array<double, 4> csig;
+  for (int i = 0; i < 4; ++i) {
+    auto p = intersect(lines[(i + 3) % 4], lines[i]);
+    if (!p) return fail("frame: parallel sides");
+    c[i] = *p;
+    csig[i] = std::sqrt(0.5 * (lines[(i + 3) % 4].var_offset_at(*p) + lines[i].var_offset_at(*p)));
+    if ((c[i] - to_undistorted(cam, q[i])).norm() > 0.25 * expected_side + 3) return fail("frame: corner far from the outline");
+  }
+  // Order with a positive shoelace area (P1 -> P2 -> P3 -> P4 runs that way in image coordinates).
+  double area2 = 0;
+  for (int i = 0; i < 4; ++i) area2 += c[i].x() * c[(i + 1) % 4].y() - c[(i + 1) % 4].x() * c[i].y();
+  if (area2 < 0) {
+    std::reverse(c.begin(), c.end());
+    std::reverse(csig.begin(), csig.end());
+  }
+
+  // --- orientation from the notch: for each cyclic labelling, the ring's grey level at +x of {o}
+  const double r0 = g.s(g.ring_inner_radius), r1 = g.s(g.notch_outer_radius), ro = g.s(g.ring_outer_radius);
+  std::array<double, 4> notch{};
+  for (int k = 0; k < 4; ++k) {
+    std::array<Eigen::Vector2d, 4> lab;
+    for (int i = 0; i < 4; ++i) lab[i] = c[(i + k) % 4];
+    const Eigen::Matrix3d H = corner_homography(lab, g);
+    double sum = 0;
+    int cnt = 0;
+    for (double fr : {0.25, 0.5, 0.75}) {
+      const double rr = r0 + fr * (r1 - r0);
+      for (double ang = -0.7; ang <= 0.7001; ang += 0.35) {
+        const double th = ang * g.notch_half_angle;
+        Eigen::Vector3d x = H * Eigen::Vector3d(rr * std::cos(th), rr * std::sin(th), 1.0);
+        const Eigen::Vector2d px = to_image(cam, x.head<2>() / x.z());
+        const double v = sample(gray, px.x(), px.y());
+        if (!std::isnan(v)) {
+          sum += v;
+          ++cnt;
+        }
+      }
+    }
+    notch[k] = cnt ? sum / cnt : -1e9;
+  }
+  (void)ro;
+  int kbest = 0;
+  for (int k = 1; k < 4; ++k)
+    if (notch[k] > notch[kbest]) kbest = k;
+  double second = -1e9;
+  for (int k = 0; k < 4; ++k)
+    if (k != kbest) second = std::max(second, notch[k]);
+  fit.notch_contrast = (notch[kbest] - second) / std::max(1.0, ring.paper_level - ring.ink_level);
+  if (fit.notch_contrast < options.min_notch_contrast) return fail("frame: orientation notch not found");
+  for (int i = 0; i < 4; ++i) {
+    fit.corners_undistorted[i] = c[(i + kbest) % 4];
+    fit.corner_sigma_px[i] = csig[(i + kbest) % 4];
+    fit.corners_px[i] = to_image(cam, fit.corners_undistorted[i]);
+  }
+  return fit;
+}
+
+}  // namespace qrl::detect::internal

@@ -1,0 +1,97 @@
+// Internal steps of the detector: free functions chained by detector.cpp.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "qrlandmark/detect.hpp"
+
+namespace qrl::detect::internal {
+
+// Bilinear sample of an 8-bit grey image at a sub-pixel position (OpenCV convention); NaN outside.
+double sample(const cv::Mat& gray, double u, double v);
+
+// A fitted conic: points x (homogeneous) on it satisfy x^T C x = 0.
+Eigen::Matrix3d ellipse_conic(const Ellipse& e);
+// Ellipse from a least-squares fit of sub-pixel points (direct fit), with outlier rejection.
+std::optional<Ellipse> fit_ellipse(std::vector<Eigen::Vector2d>& points, double max_residual_px,
+                                   std::vector<Eigen::Vector2d>* inliers = nullptr);
+// Point on the ellipse at parameter angle phi, and its outward unit normal.
+Eigen::Vector2d ellipse_point(const Ellipse& e, double phi, Eigen::Vector2d* normal = nullptr);
+// Approximate geometric distance of p to the ellipse (px).
+double ellipse_distance(const Ellipse& e, const Eigen::Vector2d& p);
+
+// Strongest dark-to-bright transition along p + s n for s in [s0, s1] (sampled every `step` px,
+// derivative over one pixel, parabolic peak). `strength` is the grey-level step per pixel.
+struct EdgeHit {
+  double s = 0;
+  double strength = 0;
+};
+std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n, double s0,
+                                 double s1, double step = 0.5);
+
+// ---- step 1: rings
+struct RingCandidate {
+  Ellipse outer, inner;                       // refined on the full-resolution image
+  std::vector<Eigen::Vector2d> outer_edge;    // sub-pixel inlier edge points (distorted px)
+  std::vector<Eigen::Vector2d> inner_edge;
+  Eigen::Vector2d center_px = Eigen::Vector2d::Zero();  // perspective-corrected centre image
+  double ink_level = 0, paper_level = 0;      // grey levels measured on the ring and next to it
+  double score = 0;
+};
+std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& options,
+                                      std::vector<Rejected>* rejected);
+
+// The image of the common centre of two concentric circles from their conics (the pole of the
+// vanishing line, which is the double member of the conics' pencil).
+std::optional<Eigen::Vector2d> concentric_center(const Eigen::Matrix3d& outer, const Eigen::Matrix3d& inner);
+
+// ---- step 2: frame
+struct FrameFit {
+  std::array<Eigen::Vector2d, 4> corners_undistorted{};  // P1..P4, undistorted pixels (pinhole K)
+  std::array<Eigen::Vector2d, 4> corners_px{};           // P1..P4, image pixels
+  std::array<double, 4> corner_sigma_px{};               // from the line fits
+  double line_rms_px = 0;
+  double notch_contrast = 0;
+  int edge_points = 0;
+};
+std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& camera, const RingCandidate& ring,
+                                   const Options& options, std::string* why_not);
+
+// Homography mapping {o} plane points (x, y, 1) (metres) to undistorted pixels, from the 4 corners.
+Eigen::Matrix3d corner_homography(const std::array<Eigen::Vector2d, 4>& corners_undistorted,
+                                  const marker::Geometry& geometry);
+
+// ---- step 3: joint refinement of the pose on the corners and the ring's edges
+struct JointInput {
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  std::array<Eigen::Vector3d, 4> landmark_corners{};
+  std::array<Eigen::Vector2d, 4> corners{};  // undistorted px
+  std::array<double, 4> corner_sigma{};
+  std::vector<Eigen::Vector2d> outer_edge, inner_edge;  // undistorted px
+  double outer_radius = 0, inner_radius = 0;            // m
+  double edge_sigma = 0.1;                              // px
+};
+struct JointResult {
+  bool ok = false;
+  Eigen::Isometry3d cam_T_landmark = Eigen::Isometry3d::Identity();
+  double chi2 = 0;
+  double ring_rms_px = 0;
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
+  int iterations = 0;
+};
+JointResult refine_joint(const JointInput& input, const Eigen::Isometry3d& initial);
+
+// ---- step 4: read
+struct ReadResult {
+  std::string text;
+  int version = 0;
+  std::string error;
+};
+ReadResult read_qr(const cv::Mat& gray, const camera::Camera& camera, const Eigen::Matrix3d& H_undistorted,
+                   const RingCandidate& ring, const Options& options);
+
+}  // namespace qrl::detect::internal

@@ -1,0 +1,234 @@
+// Step 1 (far): the black ring as two concentric ellipses.
+//
+// A Gaussian pyramid makes the search scale-free: at each level a mean-adaptive threshold (block
+// sized to the rings searched at that level) and the outer contours of dark components give ellipse
+// candidates whose outer radius is 7-14 px at that level (2.5-14 px at full resolution). Each
+// candidate is then refined on the full-resolution image: sub-pixel edge points along the normals of
+// the outer and inner edges, robust ellipse fits, a radial-profile test (dark ring, lighter band
+// inside it) that rejects filled discs and clutter, and the perspective-corrected centre.
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+
+#include "internal.hpp"
+
+namespace qrl::detect::internal {
+namespace {
+
+constexpr double kLevelMinRadius = 7.0;   // px at a pyramid level
+constexpr double kLevelMaxRadius = 14.0;
+
+Ellipse scale_ellipse(const Ellipse& e, double f) {
+  Ellipse s = e;
+  s.center = (e.center + Eigen::Vector2d(0.5, 0.5)) * f - Eigen::Vector2d(0.5, 0.5);
+  s.semi_major *= f;
+  s.semi_minor *= f;
+  return s;
+}
+
+Ellipse shrink(const Ellipse& e, double ratio, const Eigen::Vector2d& center) {
+  Ellipse s = e;
+  s.center = center + (e.center - center) * ratio;
+  s.semi_major *= ratio;
+  s.semi_minor *= ratio;
+  return s;
+}
+
+// Sub-pixel points of an elliptical edge near `guess`: dark on the inside when `dark_inside`.
+std::vector<Eigen::Vector2d> edge_points(const cv::Mat& gray, const Ellipse& guess, bool dark_inside,
+                                         double search_px, double min_strength) {
+  const double r = 0.5 * (guess.semi_major + guess.semi_minor);
+  const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.5), 24, 256);
+  std::vector<Eigen::Vector2d> pts;
+  pts.reserve(n);
+  for (int i = 0; i < n; ++i) {
+    const double phi = 2 * M_PI * i / n;
+    Eigen::Vector2d nrm;
+    const Eigen::Vector2d p = ellipse_point(guess, phi, &nrm);
+    const Eigen::Vector2d dir = dark_inside ? nrm : Eigen::Vector2d(-nrm);
+    auto hit = find_edge(gray, p, dir, -search_px, search_px, 0.5);
+    if (!hit || hit->strength < min_strength) continue;
+    pts.push_back(p + hit->s * dir);
+  }
+  return pts;
+}
+
+// Mean grey level over an elliptical band [r0, r1] (fractions of the ellipse) sampled on rays.
+void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c, double r0, double r1,
+                std::vector<double>& values) {
+  values.clear();
+  const double r = 0.5 * (e.semi_major + e.semi_minor);
+  const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.0), 32, 360);
+  const int m = std::max(2, static_cast<int>((r1 - r0) * r / 0.7));
+  for (int i = 0; i < n; ++i) {
+    const double phi = 2 * M_PI * i / n;
+    const Eigen::Vector2d p = ellipse_point(e, phi);
+    double sum = 0;
+    int cnt = 0;
+    for (int j = 0; j < m; ++j) {
+      const double f = r0 + (r1 - r0) * (j + 0.5) / m;
+      const Eigen::Vector2d q = c + f * (p - e.center) + f * (e.center - c);
+      double v = sample(gray, q.x(), q.y());
+      if (!std::isnan(v)) {
+        sum += v;
+        ++cnt;
+      }
+    }
+    if (cnt) values.push_back(sum / cnt);
+  }
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  size_t k = static_cast<size_t>(std::clamp(q, 0.0, 1.0) * (v.size() - 1));
+  std::nth_element(v.begin(), v.begin() + k, v.end());
+  return v[k];
+}
+
+struct Coarse {
+  Ellipse e;
+  int level;
+};
+
+}  // namespace
+
+std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& options, std::vector<Rejected>* rejected) {
+  const marker::Geometry& g = options.geometry;
+  const double ratio = g.ring_inner_radius / g.ring_outer_radius;
+  auto reject = [&](const Eigen::Vector2d& where, std::string why) {
+    if (rejected) rejected->push_back({where, std::move(why)});
+  };
+
+  // --- coarse candidates from every pyramid level
+  std::vector<Coarse> coarse;
+  cv::Mat level = gray;
+  for (int L = 0;; ++L) {
+    const double f = std::ldexp(1.0, L);
+    const double rmin = (L == 0) ? options.min_ring_radius_px : kLevelMinRadius;
+    const bool top = std::min(level.cols, level.rows) / 2 < 2 * kLevelMaxRadius + 4;
+    const double rmax = top ? 0.5 * std::min(level.cols, level.rows) : kLevelMaxRadius;
+    cv::Mat bin;
+    const int block = 2 * static_cast<int>(std::ceil(rmax)) + 1;
+    cv::adaptiveThreshold(level, bin, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV,
+                          std::min(block, 2 * (std::min(level.cols, level.rows) / 2) - 1), 8);
+    std::vector<std::vector<cv::Point>> contours;
+    cv::findContours(bin, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+    for (const auto& c : contours) {
+      if (c.size() < 8) continue;
+      const double area = cv::contourArea(c);
+      if (area < M_PI * rmin * rmin * 0.5 || area > M_PI * rmax * rmax * 1.3) continue;
+      cv::RotatedRect box = cv::fitEllipse(c);
+      const double a = 0.5 * std::max(box.size.width, box.size.height);
+      const double b = 0.5 * std::min(box.size.width, box.size.height);
+      if (!(b > 0) || a < rmin || a > rmax * 1.15) continue;
+      if (b / a < 0.2) continue;  // beyond ~78 deg of tilt
+      const double ell_area = M_PI * a * b;
+      if (area < 0.8 * ell_area || area > 1.15 * ell_area) continue;
+      Ellipse e;
+      e.center = Eigen::Vector2d(box.center.x, box.center.y);
+      e.semi_major = a;
+      e.semi_minor = b;
+      e.angle = box.angle * M_PI / 180.0 + (box.size.height > box.size.width ? M_PI / 2 : 0.0);
+      // Contour points near the ellipse (in pixels of this level).
+      double ss = 0;
+      for (const auto& p : c) ss += std::pow(ellipse_distance(e, Eigen::Vector2d(p.x, p.y)), 2);
+      if (std::sqrt(ss / c.size()) > 0.6 + 0.06 * a) continue;
+      coarse.push_back({scale_ellipse(e, f), L});
+    }
+    if (top) break;
+    cv::Mat next;
+    cv::pyrDown(level, next);
+    level = next;
+  }
+
+  // --- refine each on the full-resolution image
+  std::vector<RingCandidate> out;
+  std::vector<double> vals;
+  for (const Coarse& cc : coarse) {
+    const Ellipse& e0 = cc.e;
+    const double r = 0.5 * (e0.semi_major + e0.semi_minor);
+    const double width = (1.0 - ratio) * r;  // ring width, px
+    // Outer edge: dark inside, search within about half the ring width.
+    const double search = std::max(1.5, 0.45 * width);
+    std::vector<Eigen::Vector2d> pts = edge_points(gray, e0, true, search, 4.0);
+    if (pts.size() < 12) {
+      reject(e0.center, "rings: too few outer edge points");
+      continue;
+    }
+    RingCandidate rc;
+    auto outer = fit_ellipse(pts, std::max(1.0, 0.1 * width), &rc.outer_edge);
+    if (!outer || outer->points < 0.6 * pts.size()) {
+      reject(e0.center, "rings: outer edge is not an ellipse");
+      continue;
+    }
+    rc.outer = *outer;
+    // Radial profile: ring band dark, band inside it lighter (filled discs and blobs fail here).
+    band_stats(gray, rc.outer, rc.outer.center, 0.5 * (1 + ratio) - 0.03, 0.97, vals);
+    const double ring_level = percentile(vals, 0.5);
+    band_stats(gray, rc.outer, rc.outer.center, 0.58, 0.72, vals);
+    const double inner_level = percentile(vals, 0.5);
+    const double inner_high = percentile(vals, 0.85);
+    band_stats(gray, rc.outer, rc.outer.center, 1.04, 1.12, vals);
+    const double outside_level = percentile(vals, 0.5);
+    const double contrast = std::max(outside_level, inner_high) - ring_level;
+    if (contrast < 20 || inner_level - ring_level < 0.3 * contrast) {
+      reject(rc.outer.center, "rings: no lighter band inside the ring (a disc or a blob)");
+      continue;
+    }
+    rc.ink_level = ring_level;
+    rc.paper_level = std::max(outside_level, inner_high);
+    // Inner edge, from the standard ratio: dark outside it.
+    Ellipse guess = shrink(rc.outer, ratio, rc.outer.center);
+    std::vector<Eigen::Vector2d> ipts =
+        edge_points(gray, guess, false, std::max(1.0, 0.3 * width), 0.15 * contrast / std::max(1.0, 0.5 * width));
+    rc.center_px = rc.outer.center;
+    if (ipts.size() >= 12) {
+      auto inner = fit_ellipse(ipts, std::max(0.8, 0.08 * width), &rc.inner_edge);
+      if (inner && inner->points >= 0.5 * ipts.size()) {
+        const double ra = inner->semi_major / rc.outer.semi_major;
+        const double rb = inner->semi_minor / rc.outer.semi_minor;
+        const double tol = options.ring_ratio_tolerance;
+        if (std::abs(ra / ratio - 1) > tol || std::abs(rb / ratio - 1) > tol ||
+            (inner->center - rc.outer.center).norm() > 0.1 * r + 1.0) {
+          reject(rc.outer.center, "rings: inner edge not concentric with the standard's ratio");
+          continue;
+        }
+        rc.inner = *inner;
+        if (auto c = concentric_center(ellipse_conic(rc.outer), ellipse_conic(rc.inner));
+            c && (*c - rc.outer.center).norm() < 0.1 * r + 0.5) {
+          rc.center_px = *c;
+        }
+      } else {
+        rc.inner_edge.clear();
+      }
+    }
+    if (rc.inner.points == 0 && r > 12) {
+      // Large enough that the inner edge must be visible.
+      reject(rc.outer.center, "rings: inner edge not found");
+      continue;
+    }
+    rc.score = rc.outer.points * contrast;
+    out.push_back(std::move(rc));
+  }
+
+  // --- one candidate per ring (the pyramid levels overlap)
+  std::sort(out.begin(), out.end(), [](const RingCandidate& a, const RingCandidate& b) {
+    return a.outer.semi_major * a.outer.points > b.outer.semi_major * b.outer.points;
+  });
+  std::vector<RingCandidate> unique;
+  for (auto& c : out) {
+    bool dup = false;
+    for (const auto& u : unique) {
+      if ((u.outer.center - c.outer.center).norm() < 0.3 * u.outer.semi_major &&
+          std::abs(u.outer.semi_major / c.outer.semi_major - 1) < 0.3) {
+        dup = true;
+        break;
+      }
+    }
+    if (!dup) unique.push_back(std::move(c));
+  }
+  return unique;
+}
+
+}  // namespace qrl::detect::internal
