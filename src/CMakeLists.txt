@@ -1,10 +1,14 @@
 # One library per pipeline stage; `qrlandmark` bundles them all.
 qrl_stage(common   DEPS Eigen3::Eigen)
-qrl_stage(payload  DEPS qrl_common)
-qrl_stage(marker   DEPS qrl_payload PkgConfig::QRENCODE PkgConfig::CAIRO opencv_core opencv_imgproc opencv_imgcodecs)
+qrl_stage(payload  DEPS qrl_common nlohmann_json::nlohmann_json)
+qrl_stage(marker   DEPS qrl_payload PkgConfig::QRENCODE PkgConfig::CAIRO png opencv_core opencv_imgproc opencv_imgcodecs)
 qrl_stage(camera   DEPS qrl_common yaml-cpp opencv_core)
-qrl_stage(pose     DEPS qrl_camera)
+qrl_stage(pose     DEPS qrl_common)
 qrl_stage(imaging  DEPS qrl_marker qrl_camera opencv_imgproc opencv_imgcodecs)
+qrl_stage(detect   DEPS qrl_marker qrl_camera qrl_pose qrl_payload ZXing::ZXing opencv_imgproc)
+qrl_stage(robot    DEPS Eigen3::Eigen qrl_common)
+qrl_stage(calib    DEPS qrl_camera qrl_pose qrl_robot yaml-cpp opencv_calib3d opencv_imgproc opencv_imgcodecs)
+qrl_stage(map      DEPS qrl_payload nlohmann_json::nlohmann_json yaml-cpp opencv_core opencv_imgproc opencv_imgcodecs)
 
 get_property(stages GLOBAL PROPERTY QRL_STAGES)
 add_library(qrlandmark INTERFACE)

@@ -1,0 +1,782 @@
+// The renderer: area sampling of the analytic landmark pattern through the camera model.
+//
+// Per frame: (1) every landmark's projected bounding box; (2) the rays of the pixel-corner lattice
+// over the union of the boxes (undistorted once per corner); (3) per landmark, the homogeneous plane
+// point of every lattice ray, and per lattice point the nearest hit (class = landmark and ink);
+// (4) per pixel: one value when the four corners agree, nothing finer than a pixel can hide in it
+// and no neighbour holds an edge; otherwise s x s correlated multi-jittered samples, each ray
+// intersected with every candidate landmark (nearest wins). Landmark samples carry their ink level,
+// background samples the background pixel, so the pixel is the exact area average up to the
+// sampling error of the (few) supersampled pixels.
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+#include <cstdlib>
+
+#include "internal.hpp"
+#include "qrlandmark/common.hpp"
+
+namespace qrl::imaging {
+long g_evals[4] = {0,0,0,0}; long g_pix[4] = {0,0,0,0};
+namespace {
+
+using detail::cmj_pattern;
+using detail::kPatternVariants;
+
+constexpr int kInks = 3;  // Paper, Black, Ring (Outside is "no hit")
+
+struct Prepared {
+  const marker::Pattern* pattern = nullptr;
+  int scene_index = 0;
+  Eigen::Matrix3d plane_from_norm;  // (X, Y, W) = M (x_n, y_n, 1): plane point (X/W, Y/W), depth 1/W
+  int x0 = 0, y0 = 0, x1 = -1, y1 = -1;  // pixel box, inclusive, clipped to the image
+  double fine_feature = 0;    // QR module
+  double coarse_feature = 0;  // the smallest feature outside the QR symbol
+  double qr_half = 0;         // half side of the QR symbol (plane, metres)
+  bool footprint_test = true; // false when no pixel's footprint can exceed the finest feature
+  const Eigen::Vector3d* lattice = nullptr;  // M (n, 1) at the box's pixel corners, (x1-x0+2) per row
+  int lattice_stride = 0;
+  bool contains(int x, int y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
+  const Eigen::Vector3d& corner(int lx, int ly) const {  // lattice point (lx, ly) in image-lattice coords
+    return lattice[static_cast<std::size_t>(ly - y0) * lattice_stride + (lx - x0)];
+  }
+};
+
+// Radius (normalised) beyond which the radial distortion folds back (d r_d / d r <= 0); inf if never
+// within the range a camera can see.
+double fold_radius(const camera::Camera& cam) {
+  const auto [k1, k2, p1, p2, k3] = cam.dist;
+  for (double r = 0.0; r < 10.0; r += 1e-3) {
+    const double r2 = r * r;
+    if (1.0 + r2 * (3.0 * k1 + r2 * (5.0 * k2 + 7.0 * k3 * r2)) <= 0.0) return r;
+  }
+  return std::numeric_limits<double>::infinity();
+}
+
+Eigen::Isometry3d se3_exp(const Eigen::Vector3d& v, const Eigen::Vector3d& w) {
+  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
+  const double theta = w.norm();
+  Eigen::Matrix3d wx;
+  wx << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
+  Eigen::Matrix3d v_mat = Eigen::Matrix3d::Identity();
+  if (theta > 1e-9) {
+    out.linear() = Eigen::AngleAxisd(theta, w / theta).toRotationMatrix();
+    v_mat += (1.0 - std::cos(theta)) / (theta * theta) * wx +
+             (theta - std::sin(theta)) / (theta * theta * theta) * wx * wx;
+  } else {
+    out.linear() = Eigen::Matrix3d::Identity() + wx;
+    v_mat += 0.5 * wx;
+  }
+  out.translation() = v_mat * v;
+  return out;
+}
+
+// Conservative pixel box of the landmark's paper disc; false when nothing of it can be seen.
+bool pixel_box(const camera::Camera& cam, const Eigen::Isometry3d& c_T_o, double radius, double fold_r,
+               Prepared& p) {
+  constexpr int kOutline = 64;
+  double umin = 1e300, umax = -1e300, vmin = 1e300, vmax = -1e300;
+  bool any_front = false, whole_image = false;
+  for (int i = 0; i < kOutline; ++i) {
+    const double a = 2.0 * kPi * i / kOutline;
+    const Eigen::Vector3d q = c_T_o * Eigen::Vector3d(radius * std::cos(a), radius * std::sin(a), 0.0);
+    if (q.z() > 1e-9) any_front = true;
+    if (q.z() <= 1e-6) {  // the disc reaches the camera plane: its image is unbounded
+      whole_image = true;
+      continue;
+    }
+    const Eigen::Vector2d n = q.head<2>() / q.z();
+    if (n.norm() > fold_r) whole_image = true;
+    const Eigen::Vector2d px = cam.to_pixel(cam.distort(n));
+    umin = std::min(umin, px.x());
+    umax = std::max(umax, px.x());
+    vmin = std::min(vmin, px.y());
+    vmax = std::max(vmax, px.y());
+  }
+  if (!any_front) return false;
+  if (whole_image) {
+    p.x0 = 0, p.y0 = 0, p.x1 = cam.width - 1, p.y1 = cam.height - 1;
+    return true;
+  }
+  // Inscribed 64-gon: the ellipse bulges out by at most 0.12% of its size; lens curvature is
+  // covered by the percent, pixel-corner sampling by the 2 px.
+  const double pad = 2.0 + 0.01 * std::max(umax - umin, vmax - vmin);
+  p.x0 = std::max(0, static_cast<int>(std::floor(umin - pad)));
+  p.y0 = std::max(0, static_cast<int>(std::floor(vmin - pad)));
+  p.x1 = std::min(cam.width - 1, static_cast<int>(std::ceil(umax + pad)));
+  p.y1 = std::min(cam.height - 1, static_cast<int>(std::ceil(vmax + pad)));
+  return p.x0 <= p.x1 && p.y0 <= p.y1;
+}
+
+double smallest_coarse_feature(const marker::Pattern& pattern) {
+  const marker::Geometry& g = pattern.geometry();
+  const double corner_r = g.side() / std::sqrt(2.0);
+  const double quiet = g.s(g.frame_side - 2 * g.frame_stroke - g.qr_side) / 2;
+  const double notch_width = g.s(g.ring_inner_radius) * 2.0 * std::sin(g.notch_half_angle);
+  return std::min({g.s(g.frame_stroke), quiet, g.s(g.ring_inner_radius) - corner_r,
+                   g.s(g.ring_outer_radius - g.ring_inner_radius), g.s(g.notch_outer_radius - g.ring_inner_radius),
+                   g.s(g.ring_outer_radius - g.notch_outer_radius), notch_width,
+                   g.margin > 0 ? g.s(g.margin) : 1e300});
+}
+
+// What is known about one side of a pixel (shared by the two pixels it separates).
+struct SideCache {
+  std::uint16_t mid = 0;   // class at the side's midpoint
+  std::uint8_t state = 0;  // 0 unknown, 1 midpoint known, 2 crossing known too
+  float t = 0;             // crossing, along +x or +y from the side's first lattice point
+};
+
+// Reused between calls (per thread): big buffers allocated once instead of page-faulted per frame.
+struct Workspace {
+  std::vector<std::uint16_t> cls;
+  std::vector<double> best_w;
+  std::vector<std::uint8_t> edge;
+  std::vector<Eigen::Vector2d> lattice_n;
+  std::vector<std::uint8_t> lattice_valid;
+  std::vector<std::vector<Eigen::Vector3d>> plane_lattices;  // per landmark
+  std::vector<SideCache> hside, vside;  // per lattice point: the side to the right and the side below
+  cv::Mat image, layer, alpha;
+};
+Workspace& workspace() {
+  thread_local Workspace ws;
+  return ws;
+}
+
+// The rays of the pixel-corner lattice over the union box U, as normalised image points.
+struct Lattice {
+  int ux0 = 0, uy0 = 0, ux1 = -1, uy1 = -1;  // union of the boxes, pixels, inclusive
+  int stride = 0;                            // lattice points per row = ux1 - ux0 + 2
+  std::vector<Eigen::Vector2d>& n;
+  std::vector<std::uint8_t>& valid;  // 0 where undistortion did not converge
+  std::size_t at(int lx, int ly) const { return static_cast<std::size_t>(ly - uy0) * stride + (lx - ux0); }
+};
+
+Lattice make_lattice(const camera::Camera& cam, int ux0, int uy0, int ux1, int uy1,
+                     std::vector<Eigen::Vector2d>& n_buffer, std::vector<std::uint8_t>& valid_buffer) {
+  Lattice l{.n = n_buffer, .valid = valid_buffer};
+  l.ux0 = ux0, l.uy0 = uy0, l.ux1 = ux1, l.uy1 = uy1;
+  l.stride = ux1 - ux0 + 2;
+  const int rows = uy1 - uy0 + 2;
+  l.n.resize(static_cast<std::size_t>(l.stride) * rows);
+  l.valid.assign(l.n.size(), 1);
+  const bool distorted = cam.has_distortion();
+  for (int ly = uy0; ly <= uy1 + 1; ++ly) {
+    for (int lx = ux0; lx <= ux1 + 1; ++lx) {
+      const std::size_t i = l.at(lx, ly);
+      const Eigen::Vector2d n = cam.to_normalised({lx - 0.5, ly - 0.5});  // pixel (lx, ly)'s top-left
+      if (!distorted) {
+        l.n[i] = n;
+      } else {
+        const camera::Undistorted u = cam.undistort(n);
+        l.n[i] = u.point;
+        l.valid[i] = u.converged ? 1 : 0;
+      }
+    }
+  }
+  return l;
+}
+
+// Bilinear interpolation of a homogeneous plane point across a pixel from its 4 corners (exact
+// without distortion, where the plane point is projective-linear in the pixel coordinates).
+struct PixelMap {
+  double x0, y0, z0, xa, ya, za, xb, yb, zb, xab, yab, zab;
+  void set(const Eigen::Vector3d& c00, const Eigen::Vector3d& c10, const Eigen::Vector3d& c01,
+           const Eigen::Vector3d& c11) {
+    x0 = c00.x(), y0 = c00.y(), z0 = c00.z();
+    xa = c10.x() - x0, ya = c10.y() - y0, za = c10.z() - z0;
+    xb = c01.x() - x0, yb = c01.y() - y0, zb = c01.z() - z0;
+    xab = c11.x() - c10.x() - c01.x() + x0, yab = c11.y() - c10.y() - c01.y() + y0;
+    zab = c11.z() - c10.z() - c01.z() + z0;
+  }
+  double w(double a, double b) const { return z0 + a * za + b * (zb + a * zab); }
+  double x(double a, double b) const { return x0 + a * xa + b * (xb + a * xab); }
+  double y(double a, double b) const { return y0 + a * ya + b * (yb + a * yab); }
+  Eigen::Vector3d corner(int i) const {  // 0: (0,0), 1: (1,0), 2: (0,1), 3: (1,1)
+    const double a = i & 1, b = i >> 1;
+    return {x(a, b), y(a, b), w(a, b)};
+  }
+};
+
+constexpr std::uint16_t class_of(int scene_index, marker::Pattern::Ink ink) {
+  return static_cast<std::uint16_t>(1 + kInks * scene_index + static_cast<int>(ink));
+}
+
+class Rasteriser {
+ public:
+  Rasteriser(const Lattice& lattice, std::vector<Prepared>& landmarks, const RenderOptions& options,
+             Workspace& ws)
+      : lat_(lattice), lm_(landmarks), opt_(options), ws_(ws) {}
+
+  // Accumulates, over the union box, `weight` times the landmark layer (premultiplied levels, the
+  // landmark samples' share of `levels`) into `layer` and the background's share into `alpha`.
+  void run(const std::vector<std::array<float, 3>>& levels, int channels, float weight, cv::Mat& layer,
+           cv::Mat& alpha) {
+    const int uw = lat_.ux1 - lat_.ux0 + 1, uh = lat_.uy1 - lat_.uy0 + 1;
+    // Step 3: plane points of the lattice rays per landmark, nearest hit per lattice point.
+    auto& cls = ws_.cls;
+    auto& best_w = ws_.best_w;
+    cls.assign(lat_.n.size(), 0);
+    best_w.assign(lat_.n.size(), 0.0);
+    if (ws_.plane_lattices.size() < lm_.size()) ws_.plane_lattices.resize(lm_.size());
+    for (std::size_t k = 0; k < lm_.size(); ++k) {
+      Prepared& p = lm_[k];
+      p.lattice_stride = p.x1 - p.x0 + 2;
+      auto& storage = ws_.plane_lattices[k];
+      storage.resize(static_cast<std::size_t>(p.lattice_stride) * (p.y1 - p.y0 + 2));
+      p.lattice = storage.data();
+      const Eigen::Matrix3d& m = p.plane_from_norm;
+      for (int ly = p.y0; ly <= p.y1 + 1; ++ly) {
+        Eigen::Vector3d* hrow = &storage[static_cast<std::size_t>(ly - p.y0) * p.lattice_stride];
+        for (int lx = p.x0; lx <= p.x1 + 1; ++lx) {
+          const std::size_t i = lat_.at(lx, ly);
+          const Eigen::Vector2d& n = lat_.n[i];
+          const Eigen::Vector3d h = m.col(0) * n.x() + m.col(1) * n.y() + m.col(2);
+          hrow[lx - p.x0] = h;
+          if (!lat_.valid[i] || !(h.z() > best_w[i])) continue;
+          const double iw = 1.0 / h.z();
+          const auto ink = p.pattern->ink(h.x() * iw, h.y() * iw); ++g_evals[0];
+          if (ink == marker::Pattern::Ink::Outside) continue;
+          best_w[i] = h.z();
+          cls[i] = class_of(p.scene_index, ink);
+        }
+      }
+    }
+    ws_.hside.assign(lat_.n.size(), SideCache{});
+    ws_.vside.assign(lat_.n.size(), SideCache{});
+    // Edge flags: the pixel's corners disagree.
+    auto& edge = ws_.edge;
+    edge.assign(static_cast<std::size_t>(uw) * uh, 0);
+    for (int y = lat_.uy0; y <= lat_.uy1; ++y) {
+      std::uint8_t* erow = &edge[static_cast<std::size_t>(y - lat_.uy0) * uw];
+      const std::uint16_t* c0 = &cls[lat_.at(lat_.ux0, y)];
+      const std::uint16_t* c1 = c0 + lat_.stride;
+      for (int ex = 0; ex < uw; ++ex) {
+        const std::uint16_t c = c0[ex];
+        erow[ex] = (c0[ex + 1] != c || c1[ex] != c || c1[ex + 1] != c) ? 1 : 0;
+      }
+    }
+    // Step 4: the pixels.
+    std::vector<int> row_cand, cand;
+    std::vector<PixelMap> maps(lm_.size());
+    for (int y = lat_.uy0; y <= lat_.uy1; ++y) {
+      row_cand.clear();
+      for (std::size_t k = 0; k < lm_.size(); ++k) {
+        if (y >= lm_[k].y0 && y <= lm_[k].y1) row_cand.push_back(static_cast<int>(k));
+      }
+      float* lrow = layer.ptr<float>(y - lat_.uy0);
+      float* arow = alpha.ptr<float>(y - lat_.uy0);
+      const int ey = y - lat_.uy0;
+      for (int x = lat_.ux0; x <= lat_.ux1; ++x) {
+        const int ex = x - lat_.ux0;
+        float* lpx = lrow + static_cast<std::ptrdiff_t>(ex) * channels;
+        cand.clear();
+        for (int k : row_cand) {
+          if (x >= lm_[k].x0 && x <= lm_[k].x1) cand.push_back(k);
+        }
+        const std::size_t i00 = lat_.at(x, y);
+        cur_ = i00;
+        const bool corners_valid = lat_.valid[i00] && lat_.valid[i00 + 1] && lat_.valid[i00 + lat_.stride] &&
+                                   lat_.valid[i00 + lat_.stride + 1];
+        if (cand.empty() || !corners_valid) {
+          arow[ex] += weight;
+          continue;
+        }
+        const bool is_edge = edge[static_cast<std::size_t>(ey) * uw + ex] != 0;
+        bool fine = is_edge, small_footprint = true;
+        int s = opt_.min_samples_per_axis;
+        for (int k : cand) {
+          const Prepared& p = lm_[k];
+          maps[k].set(p.corner(x, y), p.corner(x + 1, y), p.corner(x, y + 1), p.corner(x + 1, y + 1));
+          const int need = p.footprint_test ? footprint_samples(p, maps[k]) : 0;
+          if (need > 0) {
+            fine = true;
+            small_footprint = false;
+            s = std::max(s, need);
+          }
+        }
+        if (!fine && neighbour_edge(ex, ey, uw, uh)) { fine = !midpoints_agree(cand, maps, cls[i00]); ++g_evals[3]; }
+        if (is_edge) ++g_pix[0];
+        if (is_edge && small_footprint) {
+          const std::uint16_t corner[4] = {cls[i00], cls[i00 + 1], cls[i00 + lat_.stride + 1], cls[i00 + lat_.stride]};
+          EdgeCoverage ec;
+          if (single_edge(cand, maps, corner, ec)) { ++g_pix[1];
+            for (const auto& [c, f] : {std::pair{ec.a, ec.coverage_a}, std::pair{ec.b, 1.0 - ec.coverage_a}}) {
+              if (c == 0) {
+                arow[ex] += static_cast<float>(weight * f);
+              } else {
+                for (int ch = 0; ch < channels; ++ch) lpx[ch] += static_cast<float>(weight * f * levels[c][ch]);
+              }
+            }
+            continue;
+          }
+        }
+        if (!fine) {
+          const std::uint16_t c = cls[i00];
+          if (c == 0) {
+            arow[ex] += weight;
+          } else {
+            for (int ch = 0; ch < channels; ++ch) lpx[ch] += weight * levels[c][ch];
+          }
+          continue;
+        }
+        s = std::min(s, opt_.max_samples_per_axis);
+        const auto pattern = pattern_for(s, x, y);
+        const int total = static_cast<int>(pattern.size());
+        if (cand.size() == 1) {
+          int c4[4] = {0, 0, 0, 0};  // Paper, Black, Ring, none
+          sample_single(lm_[cand[0]], maps[cand[0]], pattern, c4);
+          const int base = 1 + kInks * lm_[cand[0]].scene_index;
+          const double inv = weight / total;
+          for (int ch = 0; ch < channels; ++ch) {
+            double acc = 0;
+            for (int ink = 0; ink < kInks; ++ink) acc += c4[ink] * static_cast<double>(levels[base + ink][ch]);
+            lpx[ch] += static_cast<float>(acc * inv);
+          }
+          arow[ex] += static_cast<float>(c4[3] * inv);
+          continue;
+        }
+        double acc[3] = {0, 0, 0};
+        int background = 0;
+        for (const Eigen::Vector2f& ab : pattern) {
+          const std::uint16_t c = classify(cand, maps, ab.x(), ab.y());
+          if (c == 0) {
+            ++background;
+          } else {
+            for (int ch = 0; ch < channels; ++ch) acc[ch] += levels[c][ch];
+          }
+        }
+        const double inv = weight / total;
+        for (int ch = 0; ch < channels; ++ch) lpx[ch] += static_cast<float>(acc[ch] * inv);
+        arow[ex] += static_cast<float>(background * inv);
+      }
+    }
+  }
+
+ private:
+  // Side i of the current pixel (0 top, 1 right, 2 bottom, 3 left) in the lattice's side cache.
+  SideCache& side_cache(int i) const {
+    const std::size_t at = cur_ + (i == 1 ? 1 : 0) + (i == 2 ? static_cast<std::size_t>(lat_.stride) : 0);
+    return (i == 0 || i == 2) ? ws_.hside[at] : ws_.vside[at];
+  }
+
+  struct EdgeCoverage {
+    std::uint16_t a = 0, b = 0;  // the two classes
+    double coverage_a = 0;       // area fraction of the pixel in class a
+  };
+
+  // Exact coverage of a pixel crossed by one edge (straight or gently curved: the rings): the edge's
+  // crossings with the pixel sides by bisection, its sagitta by bisection along the chord's
+  // perpendicular bisector, area = polygon + 2/3 chord x sagitta (parabolic segment). Returns false,
+  // for supersampling instead, when the pixel is not that simple (a feature's corner inside, two
+  // edges, a third class), as shown by the side midpoints and the centre. Pixel corners P0 (0,0),
+  // P1 (1,0), P2 (1,1), P3 (0,1); `corner` holds their classes in that order.
+  bool single_edge(const std::vector<int>& cand, const std::vector<PixelMap>& maps, const std::uint16_t corner[4],
+                   EdgeCoverage& out) const {
+    static constexpr double kP[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+    const auto f = [&](const Eigen::Vector2d& q) { return classify(cand, maps, q.x(), q.y()); };
+    const auto P = [](int i) { return Eigen::Vector2d(kP[i & 3][0], kP[i & 3][1]); };
+    int sides[2], n = 0;
+    for (int i = 0; i < 4; ++i) {
+      if (corner[i] != corner[(i + 1) & 3]) {
+        if (n == 2) return false;
+        sides[n++] = i;
+      }
+    }
+    if (n != 2) return false;
+    const std::uint16_t a = corner[(sides[0] + 1) & 3], b = corner[sides[0]];  // a after the 1st crossing
+    // Side midpoints: one crossing per transition side, none on the others. Sides are shared with
+    // the neighbours, so their midpoint classes and crossings are cached on the lattice.
+    Eigen::Vector2d e[2];
+    int k = 0;
+    for (int i = 0; i < 4; ++i) {
+      // Canonical direction of side i: +x for the horizontal sides 0 (top) and 2, +y for 1 and 3.
+      static constexpr int kStart[4] = {0, 1, 3, 0}, kEnd[4] = {1, 2, 2, 3};
+      const std::uint16_t c0 = corner[kStart[i]], c1 = corner[kEnd[i]];
+      const auto point = [i](double t) {
+        return i == 0 ? Eigen::Vector2d(t, 0) : i == 1 ? Eigen::Vector2d(1, t) : i == 2 ? Eigen::Vector2d(t, 1) : Eigen::Vector2d(0, t);
+      };
+      SideCache& sc = side_cache(i);
+      if (sc.state == 0) {
+        sc.mid = f(point(0.5));
+        sc.state = 1;
+      }
+      if (c0 == c1) {
+        if (sc.mid != c0) return false;
+        continue;
+      }
+      if (sc.mid != c0 && sc.mid != c1) return false;
+      if (sc.state == 1) {
+        double lo = sc.mid == c0 ? 0.5 : 0.0, hi = sc.mid == c0 ? 1.0 : 0.5;  // class c0 at lo
+        for (int it = 0; it < 9; ++it) {  // to 1/1024 px
+          const double m = (lo + hi) / 2;
+          (f(point(m)) == c0 ? lo : hi) = m;
+        }
+        sc.t = static_cast<float>((lo + hi) / 2);
+        sc.state = 2;
+      }
+      e[k++] = point(sc.t);
+    }
+    const Eigen::Vector2d chord = e[1] - e[0];
+    const double len = chord.norm();
+    if (len < 1e-3) return false;
+    // Unit normal pointing into class b.
+    Eigen::Vector2d nrm(-chord.y() / len, chord.x() / len);
+    const int corner_a = (sides[0] + 1) & 3;
+    if (nrm.dot(P(corner_a) - e[0]) > 0) nrm = -nrm;
+    // Sagitta: where the edge crosses the perpendicular bisector, within +-0.3 px of the chord.
+    const Eigen::Vector2d mid = (e[0] + e[1]) / 2;
+    const std::uint16_t c_mid = f(mid);
+    if (c_mid != a && c_mid != b) return false;
+    constexpr double kMaxSagitta = 0.3;
+    const double toward = c_mid == a ? 1.0 : -1.0;  // search direction
+    if (f(mid + toward * kMaxSagitta * nrm) == c_mid) return false;
+    double lo = 0, hi = kMaxSagitta;  // along `toward`; class c_mid at lo
+    for (int it = 0; it < 7; ++it) {  // to 0.3/128 px
+      const double m = (lo + hi) / 2;
+      (f(mid + toward * m * nrm) == c_mid ? lo : hi) = m;
+    }
+    const double sagitta = toward * (lo + hi) / 2;  // > 0: the edge bulges into b
+    // The centre must lie on the side the model says.
+    const Eigen::Vector2d centre(0.5, 0.5);
+    const double along = (centre - e[0]).dot(chord) / (len * len);
+    const double curve = 4.0 * sagitta * along * (1.0 - along);
+    const double side = (centre - e[0]).dot(nrm) - curve;  // < 0: class a
+    if (std::abs(side) > 0.02 && f(centre) != (side < 0 ? a : b)) return false;
+    // Area of class a: the polygon of a's corners and the crossings, plus the parabolic segment.
+    Eigen::Vector2d poly[6];
+    int m = 0;
+    for (int i = 0; i < 4; ++i) {
+      if (corner[i] == a) poly[m++] = P(i);
+      if (i == sides[0]) poly[m++] = e[0];
+      if (i == sides[1]) poly[m++] = e[1];
+    }
+    double area2 = 0;
+    for (int i = 0; i < m; ++i) {
+      const Eigen::Vector2d& p = poly[i];
+      const Eigen::Vector2d& q = poly[(i + 1) % m];
+      area2 += p.x() * q.y() - q.x() * p.y();
+    }
+    out.a = a;
+    out.b = b;
+    out.coverage_a = std::clamp(std::abs(area2) / 2 + 2.0 / 3.0 * len * sagitta, 0.0, 1.0);
+    return true;
+  }
+
+  // The hot loop: one landmark, counts of each ink over the pattern's samples.
+  static void sample_single(const Prepared& p, const PixelMap& m, std::span<const Eigen::Vector2f> pattern,
+                            int* counts) {
+    const marker::Pattern& pat = *p.pattern;
+    for (const Eigen::Vector2f& ab : pattern) {
+      const double a = ab.x(), b = ab.y();
+      const double w = m.w(a, b);
+      if (!(w > 0.0)) {
+        ++counts[3];
+        continue;
+      }
+      const double iw = 1.0 / w;
+      ++counts[static_cast<int>(pat.ink(m.x(a, b) * iw, m.y(a, b) * iw))]; ++g_evals[2];  // Outside == 3
+    }
+  }
+
+  // Samples per axis the pixel needs because its footprint on the plane is larger than the pattern's
+  // finest feature nearby (which could then fit between the corners); 0 when the corner test is
+  // enough.
+  int footprint_samples(const Prepared& p, const PixelMap& m) const {
+    Eigen::Vector2d q[4];
+    int front = 0;
+    for (int i = 0; i < 4; ++i) {
+      const Eigen::Vector3d h = m.corner(i);
+      if (h.z() > 0.0) {
+        ++front;
+        q[i] = h.head<2>() / h.z();
+      }
+    }
+    if (front == 0) return 0;
+    if (front < 4) return opt_.max_samples_per_axis;  // the plane's horizon crosses the pixel
+    double extent = 0.0;  // the footprint's diameter
+    for (int i = 0; i < 4; ++i) {
+      for (int j = i + 1; j < 4; ++j) extent = std::max(extent, (q[i] - q[j]).squaredNorm());
+    }
+    extent = std::sqrt(extent);
+    if (extent <= p.coarse_feature && extent <= p.fine_feature) return 0;
+    // Far from the disc: no feature there at all.
+    const double r = p.pattern->geometry().extent_radius() + extent;
+    if (std::min({q[0].squaredNorm(), q[1].squaredNorm(), q[2].squaredNorm(), q[3].squaredNorm()}) > r * r) {
+      return 0;
+    }
+    const bool near_qr = std::abs(q[0].x()) < p.qr_half + extent && std::abs(q[0].y()) < p.qr_half + extent;
+    const double feature = near_qr ? std::min(p.fine_feature, p.coarse_feature) : p.coarse_feature;
+    if (extent <= feature) return 0;
+    static const double kF = getenv("QRL_F") ? atof(getenv("QRL_F")) : 4.0;
+    return static_cast<int>(std::ceil(kF * extent / feature));
+  }
+
+  bool neighbour_edge(int ex, int ey, int uw, int uh) const {
+    const auto& edge = ws_.edge;
+    const std::size_t i = static_cast<std::size_t>(ey) * uw + ex;
+    return (ex > 0 && edge[i - 1]) || (ex + 1 < uw && edge[i + 1]) ||
+           (ey > 0 && edge[i - static_cast<std::size_t>(uw)]) ||
+           (ey + 1 < uh && edge[i + static_cast<std::size_t>(uw)]);
+  }
+
+  // A feature's vertex can poke into a pixel through one side without covering a corner; the
+  // neighbour then holds an edge. Side midpoints and the centre catch all but slivers < 1/2 px.
+  bool midpoints_agree(const std::vector<int>& cand, const std::vector<PixelMap>& maps, std::uint16_t c) const {
+    static constexpr double kPts[5][2] = {{0.5, 0.0}, {0.0, 0.5}, {1.0, 0.5}, {0.5, 1.0}, {0.5, 0.5}};
+    for (const auto& pt : kPts) {
+      if (classify(cand, maps, pt[0], pt[1]) != c) return false;
+    }
+    return true;
+  }
+
+  std::uint16_t classify(const std::vector<int>& cand, const std::vector<PixelMap>& maps, double a,
+                         double b) const {
+    if (cand.size() == 1) {  // the common case, without the depth test
+      const PixelMap& m = maps[cand[0]];
+      const double w = m.w(a, b);
+      if (!(w > 0.0)) return 0;
+      const double iw = 1.0 / w;
+      const auto ink = lm_[cand[0]].pattern->ink(m.x(a, b) * iw, m.y(a, b) * iw); ++g_evals[1];
+      return ink == marker::Pattern::Ink::Outside ? 0 : class_of(lm_[cand[0]].scene_index, ink);
+    }
+    double best = 0.0;
+    std::uint16_t cls = 0;
+    for (int k : cand) {
+      const PixelMap& m = maps[k];
+      const double w = m.w(a, b);
+      if (!(w > best)) continue;
+      const double iw = 1.0 / w;
+      const auto ink = lm_[k].pattern->ink(m.x(a, b) * iw, m.y(a, b) * iw); ++g_evals[1];
+      if (ink == marker::Pattern::Ink::Outside) continue;
+      best = w;
+      cls = class_of(lm_[k].scene_index, ink);
+    }
+    return cls;
+  }
+
+  std::span<const Eigen::Vector2f> pattern_for(int s, int x, int y) {
+    const auto variant = static_cast<std::size_t>(
+        detail::mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) % kPatternVariants);
+    if (patterns_.size() <= static_cast<std::size_t>(s)) patterns_.resize(static_cast<std::size_t>(s) + 1);
+    auto& bank = patterns_[static_cast<std::size_t>(s)];
+    if (bank.empty()) {
+      for (int v = 0; v < kPatternVariants; ++v) bank.push_back(cmj_pattern(s, v));
+    }
+    return bank[variant];
+  }
+
+  const Lattice& lat_;
+  std::vector<Prepared>& lm_;
+  const RenderOptions& opt_;
+  Workspace& ws_;
+  std::size_t cur_ = 0;  // lattice index of the current pixel's top-left corner
+  std::vector<std::vector<std::span<const Eigen::Vector2f>>> patterns_;
+};
+
+// The background as float levels, written into `out` (reused when its size and type match).
+void background_for(const camera::Camera& cam, const RenderOptions& o, int channels, cv::Mat& out) {
+  const int type = channels == 3 ? CV_32FC3 : CV_32FC1;
+  cv::Mat img8;
+  switch (o.background) {
+    case Background::Flat:
+      out.create(cam.height, cam.width, type);
+      out.setTo(cv::Scalar::all(o.background_level));
+      return;
+    case Background::Clutter:
+      img8 = make_clutter(cam.width, cam.height, o.clutter_seed, o.clutter_shapes, channels == 3);
+      break;
+    case Background::Image: {
+      cv::Mat src = o.background_image;
+      if (src.channels() != channels) {
+        cv::cvtColor(src, src, channels == 3 ? cv::COLOR_GRAY2BGR : cv::COLOR_BGR2GRAY);
+      }
+      if (src.cols != cam.width || src.rows != cam.height) {
+        const bool shrink = src.cols > cam.width || src.rows > cam.height;
+        cv::resize(src, src, cv::Size(cam.width, cam.height), 0, 0, shrink ? cv::INTER_AREA : cv::INTER_LINEAR);
+      }
+      img8 = src;
+      break;
+    }
+  }
+  img8.convertTo(out, type);
+}
+
+std::vector<std::array<float, 3>> make_levels(std::span<const SceneLandmark> scene, const RenderOptions& o) {
+  std::vector<std::array<float, 3>> levels(1 + kInks * scene.size());
+  const auto lv = [&](double c) { return static_cast<float>(o.ink_level + (o.paper_level - o.ink_level) * c / 255.0); };
+  for (std::size_t k = 0; k < scene.size(); ++k) {
+    const marker::Rgb rc = scene[k].pattern->ring_colour();
+    auto& paper = levels[1 + kInks * k + static_cast<int>(marker::Pattern::Ink::Paper)];
+    auto& black = levels[1 + kInks * k + static_cast<int>(marker::Pattern::Ink::Black)];
+    auto& ring = levels[1 + kInks * k + static_cast<int>(marker::Pattern::Ink::Ring)];
+    paper.fill(static_cast<float>(o.paper_level));
+    black.fill(static_cast<float>(o.ink_level));
+    if (o.color) {
+      ring = {lv(rc.b), lv(rc.g), lv(rc.r)};  // BGR
+    } else {
+      ring.fill(lv(0.299 * rc.r + 0.587 * rc.g + 0.114 * rc.b));
+    }
+  }
+  return levels;
+}
+
+}  // namespace
+
+LandmarkTruth ground_truth(const camera::Camera& camera, const SceneLandmark& landmark) {
+  if (!landmark.pattern) throw Error("ground_truth: scene landmark without a pattern");
+  LandmarkTruth t;
+  t.cam_T_landmark = landmark.cam_T_landmark;
+  const auto corners = landmark.pattern->geometry().corners();
+  t.in_front = true;
+  bool inside = true;
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector3d p = landmark.cam_T_landmark * corners[i];
+    t.corners_px[i] = camera.project(p);
+    if (!(p.z() > 0.0)) t.in_front = false;
+    if (!camera.is_inside(t.corners_px[i])) inside = false;
+  }
+  t.ring_center_px = camera.project(landmark.cam_T_landmark.translation());
+  t.in_view = t.in_front && inside;
+  return t;
+}
+
+Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
+                const RenderOptions& options) {
+  if (const std::string why = camera.validate(); !why.empty()) {
+    throw Error("render: camera '" + camera.name + "' is invalid: " + why);
+  }
+  if (const std::string why = options.validate(); !why.empty()) throw Error("render: " + why);
+  for (std::size_t k = 0; k < landmarks.size(); ++k) {
+    if (!landmarks[k].pattern) throw Error("render: scene landmark " + std::to_string(k) + " has no pattern");
+  }
+  const int channels = options.color ? 3 : 1;
+  Rendered out;
+  for (const auto& l : landmarks) out.truth.push_back(ground_truth(camera, l));
+
+  // Camera motion over the exposure: the instants at which the landmarks are rendered.
+  const bool moving = options.exposure_s > 0.0 && (options.camera_velocity_mps.squaredNorm() > 0.0 ||
+                                                   options.camera_angular_velocity_radps.squaredNorm() > 0.0);
+  const int instants = moving ? options.motion_samples : 1;
+  const double fold_r = camera.has_distortion() ? fold_radius(camera) : std::numeric_limits<double>::infinity();
+
+  // Step 1: per instant, the landmarks that can be seen and their pixel boxes.
+  std::vector<std::vector<Prepared>> frames(static_cast<std::size_t>(instants));
+  int ux0 = camera.width, uy0 = camera.height, ux1 = -1, uy1 = -1;
+  for (int i = 0; i < instants; ++i) {
+    Eigen::Isometry3d c_T_c0 = Eigen::Isometry3d::Identity();
+    if (moving) {
+      const double t = options.exposure_s * ((i + 0.5) / instants - 0.5);
+      c_T_c0 = se3_exp(options.camera_velocity_mps * t, options.camera_angular_velocity_radps * t).inverse();
+    }
+    for (std::size_t k = 0; k < landmarks.size(); ++k) {
+      const marker::Pattern& pat = *landmarks[k].pattern;
+      const Eigen::Isometry3d c_T_o = c_T_c0 * landmarks[k].cam_T_landmark;
+      Prepared p;
+      p.pattern = &pat;
+      p.scene_index = static_cast<int>(k);
+      Eigen::Matrix3d g;  // [r1 r2 t]: plane (X, Y, 1) -> camera ray scaled by depth
+      g << c_T_o.linear().col(0), c_T_o.linear().col(1), c_T_o.translation();
+      const Eigen::FullPivLU<Eigen::Matrix3d> lu(g);
+      if (!lu.isInvertible()) continue;  // the plane passes through the camera centre: seen edge-on
+      p.plane_from_norm = lu.inverse();
+      if (!pixel_box(camera, c_T_o, pat.geometry().extent_radius(), fold_r, p)) continue;
+      p.fine_feature = pat.module_size();
+      p.coarse_feature = smallest_coarse_feature(pat);
+      p.qr_half = pat.geometry().s(pat.geometry().qr_side) / 2;
+      if (!camera.has_distortion()) {
+        // A pixel subtends at most 1/f (plus skew) radians, so its footprint at a plane point P is at
+        // most sqrt(2) |P| / (f cos(incidence)) = sqrt(2) |P|^2 / (f d), d = the plane's distance from
+        // the camera centre; |P| <= |t| + R over the disc.
+        const double d = std::abs(c_T_o.linear().col(2).dot(c_T_o.translation()));
+        const double f = std::min(camera.fx(), camera.fy()) / (1.0 + std::abs(camera.skew()) / camera.fx());
+        const double reach = c_T_o.translation().norm() + pat.geometry().extent_radius();
+        const double bound = 1.01 * std::sqrt(2.0) * reach * reach / (f * d);
+        p.footprint_test = !(bound <= std::min(p.fine_feature, p.coarse_feature));
+      }
+      ux0 = std::min(ux0, p.x0), uy0 = std::min(uy0, p.y0), ux1 = std::max(ux1, p.x1), uy1 = std::max(uy1, p.y1);
+      frames[static_cast<std::size_t>(i)].push_back(std::move(p));
+    }
+  }
+
+  Workspace& ws = workspace();
+  cv::Mat& image = ws.image;
+  background_for(camera, options, channels, image);
+  if (moving) {
+    // A scene at infinity moves in the image with the rotation only: d = -w x e_z at the centre.
+    const Eigen::Vector3d& w = options.camera_angular_velocity_radps;
+    const Eigen::Vector2d vel(-camera.fx() * w.y(), camera.fy() * w.x());
+    const double len = vel.norm() * options.exposure_s;
+    if (len > 1e-3) {
+      cv::filter2D(image, image, -1, detail::linear_blur_kernel(len, std::atan2(vel.y(), vel.x())),
+                   cv::Point(-1, -1), 0, cv::BORDER_REFLECT);
+    }
+  }
+
+  if (ux1 >= ux0 && uy1 >= uy0) {
+    // Step 2: the lattice rays of the union box; steps 3-4 per instant.
+    const Lattice lattice = make_lattice(camera, ux0, uy0, ux1, uy1, ws.lattice_n, ws.lattice_valid);
+    const auto levels = make_levels(landmarks, options);
+    const cv::Rect box(ux0, uy0, ux1 - ux0 + 1, uy1 - uy0 + 1);
+    cv::Mat& layer = ws.layer;
+    cv::Mat& alpha = ws.alpha;
+    layer.create(box.size(), channels == 3 ? CV_32FC3 : CV_32FC1);
+    alpha.create(box.size(), CV_32FC1);
+    layer.setTo(cv::Scalar::all(0));
+    alpha.setTo(cv::Scalar::all(0));
+    for (auto& frame : frames) {
+      Rasteriser r(lattice, frame, options, ws);
+      r.run(levels, channels, 1.0f / static_cast<float>(instants), layer, alpha);
+    }
+    cv::Mat roi = image(box);
+    for (int y = 0; y < box.height; ++y) {
+      float* o = roi.ptr<float>(y);
+      const float* l = layer.ptr<float>(y);
+      const float* a = alpha.ptr<float>(y);
+      for (int x = 0; x < box.width; ++x) {
+        for (int ch = 0; ch < channels; ++ch) {
+          const std::ptrdiff_t i = static_cast<std::ptrdiff_t>(x) * channels + ch;
+          o[i] = l[i] + a[x] * o[i];
+        }
+      }
+    }
+  }
+
+  detail::apply_effects(image, camera, options);
+  cv::Mat image8 = detail::to_8bit(image, options.gamma);
+  if (options.jpeg_quality > 0) image8 = detail::jpeg_round_trip(image8, options.jpeg_quality);
+  out.image = image8;
+  return out;
+}
+
+Rendered render(const camera::Camera& camera, const SceneLandmark& landmark, const RenderOptions& options) {
+  return render(camera, std::span<const SceneLandmark>(&landmark, 1), options);
+}
+
+Eigen::Isometry3d view_pose(double distance_m, double yaw_rad, double pitch_rad, double roll_rad,
+                            const Eigen::Vector2d& offset_px, const camera::Camera* camera) {
+  if (!std::isfinite(distance_m) || distance_m <= 0.0) {
+    throw Error("view_pose: distance must be > 0 m (got " + std::to_string(distance_m) + ")");
+  }
+  Eigen::Matrix3d r0;
+  r0.col(0) = Eigen::Vector3d(0, -1, 0);  // x_o: image up
+  r0.col(1) = Eigen::Vector3d(-1, 0, 0);  // y_o: image left
+  r0.col(2) = Eigen::Vector3d(0, 0, -1);  // z_o: towards the camera
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = r0 * (Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitX()) *
+                        Eigen::AngleAxisd(pitch_rad, Eigen::Vector3d::UnitY()) *
+                        Eigen::AngleAxisd(roll_rad, Eigen::Vector3d::UnitZ()))
+                           .toRotationMatrix();
+  Eigen::Vector3d dir = Eigen::Vector3d::UnitZ();
+  if (offset_px.squaredNorm() > 0.0) {
+    const camera::Camera cam = camera ? *camera : camera::paper_camera();
+    dir = cam.unproject(Eigen::Vector2d(cam.cx(), cam.cy()) + offset_px);
+  }
+  pose.translation() = distance_m * dir;
+  return pose;
+}
+
+}  // namespace qrl::imaging

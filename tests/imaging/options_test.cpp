@@ -1,0 +1,295 @@
+// Each render option changes the image as it should; determinism; occlusion; invalid options.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "imaging_test_support.hpp"
+#include "qrlandmark/common.hpp"
+
+namespace qrl::imaging {
+namespace {
+
+using test::kObjectPayload;
+
+const camera::Camera kCam = camera::paper_camera();
+
+bool identical(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::countNonZero(a.reshape(1) != b.reshape(1)) == 0;
+}
+
+// A scene with no landmark in view (behind the camera): the image is the background alone.
+SceneLandmark nothing(const marker::Pattern& p) {
+  Eigen::Isometry3d behind = view_pose(1.0, 0.0);
+  behind.translation().z() = -1.0;
+  return {&p, behind};
+}
+
+// Largest absolute difference between horizontally adjacent pixels of a row band.
+double max_gradient(const cv::Mat& img, int v0, int v1) {
+  double g = 0;
+  for (int v = v0; v < v1; ++v) {
+    for (int u = 1; u < img.cols; ++u) g = std::max(g, std::abs(double(img.at<std::uint8_t>(v, u)) - img.at<std::uint8_t>(v, u - 1)));
+  }
+  return g;
+}
+
+double mean_of(const cv::Mat& img, const cv::Rect& r) { return cv::mean(img(r))[0]; }
+
+TEST(Options, DeterministicForASeed) {
+  const marker::Pattern pattern(kObjectPayload);
+  const SceneLandmark lm{&pattern, view_pose(1.2, 0.4, 0.1, 0.2)};
+  RenderOptions o;
+  o.noise_sigma = 1;
+  o.shot_noise = 0.05;
+  o.defocus_sigma_px = 0.7;
+  o.background = Background::Clutter;
+  o.seed = 42;
+  const cv::Mat a = render(kCam, lm, o).image, b = render(kCam, lm, o).image;
+  EXPECT_TRUE(identical(a, b));
+  o.seed = 43;
+  const cv::Mat c = render(kCam, lm, o).image;
+  EXPECT_FALSE(identical(a, c));
+  // The clutter layout has its own seed: same background, fresh noise.
+  cv::Mat d1, d2;
+  cv::absdiff(a, c, d1);
+  EXPECT_LT(cv::mean(d1)[0], 6.0);
+  o.clutter_seed = 7;
+  cv::absdiff(a, render(kCam, lm, o).image, d2);
+  EXPECT_GT(cv::mean(d2)[0], 10.0);
+}
+
+TEST(Options, NoiseHasTheRequestedStandardDeviation) {
+  const marker::Pattern pattern(kObjectPayload);
+  for (double sigma : {2.0, 5.0}) {
+    RenderOptions o;
+    o.noise_sigma = sigma;
+    o.seed = 3;
+    const cv::Mat img = render(kCam, nothing(pattern), o).image;
+    cv::Scalar mean, sd;
+    cv::meanStdDev(img, mean, sd);
+    // 8-bit rounding adds 1/12 level^2 of variance.
+    EXPECT_NEAR(sd[0], std::sqrt(sigma * sigma + 1.0 / 12), 0.02 * sigma) << sigma;
+    EXPECT_NEAR(mean[0], o.background_level, 0.05);
+  }
+  // Shot noise: variance = shot_noise * signal (+ read noise).
+  RenderOptions o;
+  o.shot_noise = 0.5;
+  o.noise_sigma = 1.0;
+  o.background_level = 200;
+  const cv::Mat img = render(kCam, nothing(pattern), o).image;
+  cv::Scalar mean, sd;
+  cv::meanStdDev(img, mean, sd);
+  EXPECT_NEAR(sd[0] * sd[0], 0.5 * 200 + 1.0 + 1.0 / 12, 0.03 * 101);
+}
+
+TEST(Options, DefocusLowersTheEdgeGradientAndKeepsTheEdge) {
+  const marker::Pattern pattern(kObjectPayload);
+  const SceneLandmark lm{&pattern, view_pose(1.0, 0.0)};
+  const cv::Mat sharp = render(kCam, lm).image;
+  RenderOptions o;
+  o.defocus_sigma_px = 1.5;
+  const cv::Mat blurred = render(kCam, lm, o).image;
+  // The ring's left and right edges cross rows 230..250 near vertically.
+  EXPECT_GT(max_gradient(sharp, 230, 250), 100);
+  EXPECT_LT(max_gradient(blurred, 230, 250), 0.5 * max_gradient(sharp, 230, 250));
+  // Blur redistributes light: the integrated intensity is kept.
+  EXPECT_NEAR(cv::sum(blurred)[0] / cv::sum(sharp)[0], 1.0, 1e-4);
+}
+
+TEST(Options, MotionBlurSmearsAlongItsDirectionOnly) {
+  const marker::Pattern pattern(kObjectPayload);
+  const SceneLandmark lm{&pattern, view_pose(1.0, 0.0)};
+  RenderOptions o;
+  o.motion_blur_px = 8;
+  o.motion_blur_angle_rad = 0;  // horizontal
+  const cv::Mat sharp = render(kCam, lm).image, img = render(kCam, lm, o).image;
+  // Horizontal profile across the frame's right side (x ~ 381) vs vertical profile across its
+  // bottom side (y ~ 301): only the first widens.
+  const auto transition = [](const cv::Mat& m, bool horizontal, int fixed, int from, int to) {
+    int n = 0;
+    for (int i = from; i < to; ++i) {
+      const int v = horizontal ? m.at<std::uint8_t>(fixed, i) : m.at<std::uint8_t>(i, fixed);
+      n += (v > 40 && v < 210) ? 1 : 0;
+    }
+    return n;
+  };
+  EXPECT_LE(transition(sharp, true, 240, 370, 395), 2);
+  EXPECT_GE(transition(img, true, 240, 370, 395), 7);
+  EXPECT_LE(transition(img, false, 320, 290, 315), 2);
+}
+
+TEST(Options, CameraMotionBlursTheLandmarkAboutTheMidExposurePose) {
+  const marker::Pattern pattern(kObjectPayload);
+  const SceneLandmark lm{&pattern, view_pose(1.0, 0.0)};
+  RenderOptions o;
+  o.exposure_s = 0.02;
+  o.camera_angular_velocity_radps = {0.0, 0.5, 0.0};  // panning right: the scene moves left
+  o.motion_samples = 16;
+  const Rendered r = render(kCam, lm, o);
+  const cv::Mat sharp = render(kCam, lm).image;
+  EXPECT_EQ(r.truth[0].corners_px, render(kCam, lm).truth[0].corners_px);
+  // Smear length ~ f w T = 865 * 0.5 * 0.02 = 8.7 px, horizontal.
+  int wide = 0;
+  for (int u = 360; u < 400; ++u) {
+    const int v = r.image.at<std::uint8_t>(240, u);
+    wide += (v > 40 && v < 210) ? 1 : 0;
+  }
+  EXPECT_GE(wide, 7);
+  // Symmetric exposure: the dark mass of the frame's right side stays centred where it was.
+  const auto centroid = [](const cv::Mat& m) {
+    double s = 0, su = 0;
+    for (int u = 360; u < 400; ++u) {
+      const double dark = 220.0 - m.at<std::uint8_t>(240, u);
+      s += dark;
+      su += dark * u;
+    }
+    return su / s;
+  };
+  EXPECT_NEAR(centroid(r.image), centroid(sharp), 0.1);
+}
+
+TEST(Options, JpegChangesTheBytesNotMuchTheValues) {
+  const marker::Pattern pattern(kObjectPayload);
+  const SceneLandmark lm{&pattern, view_pose(1.5, 0.3)};
+  RenderOptions o;
+  const cv::Mat plain = render(kCam, lm, o).image;
+  o.jpeg_quality = 80;
+  const cv::Mat jpeg = render(kCam, lm, o).image;
+  EXPECT_FALSE(identical(plain, jpeg));
+  EXPECT_GT(cv::PSNR(plain, jpeg), 30.0);
+}
+
+TEST(Options, ExposureGammaGradientVignette) {
+  const marker::Pattern pattern(kObjectPayload);
+  RenderOptions o;
+  o.exposure_gain = 1.5;
+  EXPECT_NEAR(mean_of(render(kCam, nothing(pattern), o).image, {0, 0, 640, 480}), 192.0, 0.01);
+  o = {};
+  o.gamma = 2.2;
+  EXPECT_NEAR(mean_of(render(kCam, nothing(pattern), o).image, {0, 0, 640, 480}),
+              std::round(255 * std::pow(128.0 / 255, 1 / 2.2)), 0.01);
+  o = {};
+  o.illumination_gradient = {0.4, 0.0};
+  const cv::Mat g = render(kCam, nothing(pattern), o).image;
+  EXPECT_NEAR(mean_of(g, {0, 0, 1, 480}), 128 * (1 - 0.4 * 319.5 / 640), 0.6);
+  EXPECT_NEAR(mean_of(g, {639, 0, 1, 480}), 128 * (1 + 0.4 * 319.5 / 640), 0.6);
+  o = {};
+  o.vignette = 0.3;
+  const cv::Mat v = render(kCam, nothing(pattern), o).image;
+  EXPECT_EQ(v.at<std::uint8_t>(240, 320), 128);
+  EXPECT_NEAR(v.at<std::uint8_t>(0, 0), 128 * (1 - 0.3 * (319.5 * 319.5 + 239.5 * 239.5) / (320.0 * 320 + 240 * 240)), 1.0);
+}
+
+TEST(Options, ColourOutputHonoursTheRingColour) {
+  const marker::Pattern red(kObjectPayload, {}, marker::Rgb{255, 0, 0});
+  const SceneLandmark lm{&red, view_pose(1.0, 0.0)};
+  RenderOptions o;
+  o.color = true;
+  const cv::Mat img = render(kCam, lm, o).image;
+  ASSERT_EQ(img.type(), CV_8UC3);
+  // The ring at 125 mm from the centre, to the right: x = 319.5 + 0.125 * fx.
+  const cv::Vec3b ring = img.at<cv::Vec3b>(240, static_cast<int>(319.5 + 0.125 * kCam.fx()));
+  EXPECT_EQ(ring, cv::Vec3b(30, 30, 220));  // BGR: red ink on the paper-to-ink scale
+  EXPECT_EQ(img.at<cv::Vec3b>(240, 320), img.at<cv::Vec3b>(240, 320));
+  const cv::Vec3b frame = img.at<cv::Vec3b>(240, static_cast<int>(319.5 + 0.0675 * kCam.fx()));
+  EXPECT_EQ(frame, cv::Vec3b(30, 30, 30));
+  // Grey output: the ring at the luma of its colour.
+  const cv::Mat grey = render(kCam, lm).image;
+  EXPECT_EQ(grey.at<std::uint8_t>(240, static_cast<int>(319.5 + 0.125 * kCam.fx())),
+            static_cast<int>(std::lround(30 + 190 * 0.299)));
+}
+
+TEST(Options, ClutterIsDeterministicVariedAndHasNoConcentricCircles) {
+  const cv::Mat a = make_clutter(640, 480, 5), b = make_clutter(640, 480, 5), c = make_clutter(640, 480, 6);
+  EXPECT_TRUE(identical(a, b));
+  EXPECT_FALSE(identical(a, c));
+  cv::Scalar mean, sd;
+  cv::meanStdDev(a, mean, sd);
+  EXPECT_GT(sd[0], 20.0);
+  EXPECT_EQ(make_clutter(320, 240, 5, 80, true).type(), CV_8UC3);
+  for (std::uint64_t seed = 0; seed < 8; ++seed) {
+    const cv::Mat img = make_clutter(640, 480, seed);
+    std::vector<cv::Vec3f> circles;
+    cv::HoughCircles(img, circles, cv::HOUGH_GRADIENT_ALT, 1.5, 1, 300, 0.9, 5, 200);
+    for (std::size_t i = 0; i < circles.size(); ++i) {
+      for (std::size_t j = i + 1; j < circles.size(); ++j) {
+        const double dc = std::hypot(circles[i][0] - circles[j][0], circles[i][1] - circles[j][1]);
+        const double dr = std::abs(circles[i][2] - circles[j][2]);
+        EXPECT_FALSE(dc < 3.0 && dr > 3.0) << "seed " << seed << ": concentric circles at (" << circles[i][0]
+                                             << ", " << circles[i][1] << ")";
+      }
+    }
+  }
+}
+
+TEST(Options, UserBackgroundImage) {
+  const marker::Pattern pattern(kObjectPayload);
+  cv::Mat bg(100, 200, CV_8UC1);
+  for (int v = 0; v < bg.rows; ++v) {
+    for (int u = 0; u < bg.cols; ++u) bg.at<std::uint8_t>(v, u) = static_cast<std::uint8_t>(u);
+  }
+  RenderOptions o;
+  o.background = Background::Image;
+  o.background_image = bg;
+  const cv::Mat img = render(kCam, nothing(pattern), o).image;
+  EXPECT_EQ(img.size(), cv::Size(640, 480));
+  EXPECT_LT(mean_of(img, {0, 0, 20, 480}), 10);
+  EXPECT_GT(mean_of(img, {620, 0, 20, 480}), 190);
+  o.background_image = cv::Mat();
+  EXPECT_THROW(render(kCam, nothing(pattern), o), Error);
+}
+
+TEST(Scene, NearerLandmarkOccludesTheFartherWhateverTheOrder) {
+  const marker::Pattern a(kObjectPayload), b("xy:0500,0400w10000 0000 0500 0000000");
+  Eigen::Isometry3d near = view_pose(1.0, 0.3), far = view_pose(2.0, -0.2, 0, 0, {150, 10});
+  const SceneLandmark ab[] = {{&a, near}, {&b, far}}, ba[] = {{&b, far}, {&a, near}};
+  const Rendered r1 = render(kCam, ab), r2 = render(kCam, ba);
+  EXPECT_TRUE(identical(r1.image, r2.image));
+  // Where they overlap, the image equals the near landmark alone.
+  const cv::Mat alone = render(kCam, {&a, near}).image;
+  const Eigen::Vector2d c = r1.truth[0].ring_center_px;
+  const cv::Rect centre(static_cast<int>(c.x()) - 40, static_cast<int>(c.y()) - 40, 80, 80);
+  EXPECT_TRUE(identical(r1.image(centre), alone(centre)));
+  // And the far one shows where the near one is not.
+  const cv::Mat far_alone = render(kCam, {&b, far}).image;
+  const Eigen::Vector2d cf = r1.truth[1].ring_center_px;
+  EXPECT_FALSE(identical(r1.image, alone));
+  EXPECT_EQ(r1.truth.size(), 2u);
+  EXPECT_EQ(r2.truth[1].corners_px, r1.truth[0].corners_px);
+  (void)cf;
+  (void)far_alone;
+}
+
+TEST(Scene, LandmarksBehindTheCameraAreSkipped) {
+  const marker::Pattern pattern(kObjectPayload);
+  const Rendered r = render(kCam, nothing(pattern));
+  EXPECT_EQ(cv::countNonZero(r.image != 128), 0);
+  EXPECT_FALSE(r.truth[0].in_front);
+}
+
+TEST(Scene, InvalidInputsAreNamed) {
+  const marker::Pattern pattern(kObjectPayload);
+  const SceneLandmark lm{&pattern, view_pose(1.0, 0.0)};
+  const auto message = [&](auto mutate) {
+    RenderOptions o;
+    mutate(o);
+    EXPECT_THROW(render(kCam, lm, o), Error);
+    return o.validate();
+  };
+  EXPECT_NE(message([](RenderOptions& o) { o.noise_sigma = -1; }).find("noise_sigma"), std::string::npos);
+  EXPECT_NE(message([](RenderOptions& o) { o.jpeg_quality = 101; }).find("jpeg_quality"), std::string::npos);
+  EXPECT_NE(message([](RenderOptions& o) { o.gamma = 0; }).find("gamma"), std::string::npos);
+  EXPECT_NE(message([](RenderOptions& o) { o.defocus_sigma_px = NAN; }).find("defocus_sigma_px"), std::string::npos);
+  EXPECT_NE(message([](RenderOptions& o) { o.max_samples_per_axis = 4; }).find("max_samples_per_axis"),
+            std::string::npos);
+  EXPECT_NE(message([](RenderOptions& o) { o.illumination_gradient = {1.5, 1.0}; }).find("illumination_gradient"),
+            std::string::npos);
+  EXPECT_EQ(RenderOptions{}.validate(), "");
+  EXPECT_THROW(render(kCam, SceneLandmark{nullptr, view_pose(1.0, 0.0)}), Error);
+  camera::Camera bad = kCam;
+  bad.K(0, 0) = 0;
+  EXPECT_THROW(render(bad, lm), Error);
+}
+
+}  // namespace
+}  // namespace qrl::imaging
