@@ -36,7 +36,7 @@ struct Options {
   double ring_ratio_tolerance = 0.12;  // |measured inner/outer radius ratio - standard| / standard
   // step 2
   double min_frame_side_px = 8.0;   // below this, stop at the rings
-  double min_notch_contrast = 0.25; // orientation notch: (notch - ring) / (paper - ink) at least
+  double min_notch_contrast = 0.12; // orientation notch: (notch - ring) / (paper - ink) at least
   // step 3
   double corner_sigma_px = 0.0;     // corner noise for the covariance; 0 = from the line-fit residuals
   // step 4

@@ -9,6 +9,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 
 #include "internal.hpp"
@@ -162,12 +163,24 @@ std::optional<std::array<Eigen::Vector2d, 4>> outline_quad(const cv::Mat& gray, 
 // ellipse is the affine image of the circle (far away the projection is nearly affine), the notch
 // fixes the rotation, and the orientation of a front view (det < 0 from {o} to the image) fixes the
 // reflection. Corners P1..P4.
-std::optional<std::array<Eigen::Vector2d, 4>> predict_quad(const cv::Mat& gray, const RingCandidate& ring,
-                                                           const marker::Geometry& g) {
-  const Ellipse& e = ring.outer;
+struct Notch {
+  double psi = 0;        // angle in the ring's circle space (see affine_of)
+  Eigen::Vector2d px = Eigen::Vector2d::Zero();  // image point of the notch's middle
+  double contrast = 0;   // (notch arc - median of the ring) / (paper - ink)
+};
+
+// The affine map of the unit circle onto the outer ellipse.
+Eigen::Matrix2d affine_of(const Ellipse& e) {
   const double c = std::cos(e.angle), s = std::sin(e.angle);
   Eigen::Matrix2d A;
   A << c * e.semi_major, -s * e.semi_minor, s * e.semi_major, c * e.semi_minor;
+  return A;
+}
+
+// The notch as the brightest arc of the notch's width along the middle of the ring's inner half.
+Notch find_notch(const cv::Mat& gray, const RingCandidate& ring, const marker::Geometry& g) {
+  const Ellipse& e = ring.outer;
+  const Eigen::Matrix2d A = affine_of(e);
   const double rho = 0.5 * (g.ring_inner_radius + g.notch_outer_radius) / g.ring_outer_radius;
   constexpr int kSteps = 360;
   std::array<double, kSteps> prof{};
@@ -177,7 +190,7 @@ std::optional<std::array<Eigen::Vector2d, 4>> predict_quad(const cv::Mat& gray, 
     const double v = sample(gray, p.x(), p.y());
     prof[i] = std::isnan(v) ? ring.ink_level : v;
   }
-  const int half = std::max(1, static_cast<int>(std::lround(g.notch_half_angle / (2 * M_PI) * kSteps)));
+  const int half = std::max(1, static_cast<int>(std::lround(0.7 * g.notch_half_angle / (2 * M_PI) * kSteps)));
   int best = 0;
   double best_sum = -1;
   for (int i = 0; i < kSteps; ++i) {
@@ -188,12 +201,26 @@ std::optional<std::array<Eigen::Vector2d, 4>> predict_quad(const cv::Mat& gray, 
       best = i;
     }
   }
-  const double psi = 2 * M_PI * best / kSteps;
+  std::array<double, kSteps> sorted = prof;
+  std::nth_element(sorted.begin(), sorted.begin() + kSteps / 2, sorted.end());
+  Notch n;
+  n.psi = 2 * M_PI * best / kSteps;
+  n.px = e.center + rho * A * Eigen::Vector2d(std::cos(n.psi), std::sin(n.psi));
+  n.contrast = (best_sum / (2 * half + 1) - sorted[kSteps / 2]) / std::max(1.0, ring.paper_level - ring.ink_level);
+  return n;
+}
+
+// The frame predicted from the ring alone, for landmarks too small for a clean outline: the outer
+// ellipse is the affine image of the circle (far away the projection is nearly affine), the notch
+// fixes the rotation, and the orientation of a front view (det < 0 from {o} to the image) fixes the
+// reflection. Corners P1..P4.
+std::array<Eigen::Vector2d, 4> predict_quad(const RingCandidate& ring, const Notch& notch, const marker::Geometry& g) {
+  const Eigen::Matrix2d A = affine_of(ring.outer);
   Eigen::Matrix2d Q;  // {o} -> circle space: a reflection whose +x goes to the notch
-  Q << std::cos(psi), std::sin(psi), std::sin(psi), -std::cos(psi);
+  Q << std::cos(notch.psi), std::sin(notch.psi), std::sin(notch.psi), -std::cos(notch.psi);
   const auto P = g.corners();
   std::array<Eigen::Vector2d, 4> q;
-  for (int i = 0; i < 4; ++i) q[i] = e.center + A * Q * (P[i].head<2>() / g.s(g.ring_outer_radius));
+  for (int i = 0; i < 4; ++i) q[i] = ring.outer.center + A * Q * (P[i].head<2>() / g.s(g.ring_outer_radius));
   return q;
 }
 
@@ -229,15 +256,15 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
     return fail("frame: too small for corners");
   }
 
+  const Notch notch = find_notch(gray, ring, g);
+  if (notch.contrast < options.min_notch_contrast) return fail("frame: orientation notch not found");
   std::array<Eigen::Vector2d, 4> q;
   bool predicted = false;
   if (auto quad = outline_quad(gray, ring, g, why_not)) {
     q = *quad;
-  } else if (auto pred = predict_quad(gray, ring, g)) {
-    q = *pred;
-    predicted = true;
   } else {
-    return std::nullopt;
+    q = predict_quad(ring, notch, g);
+    predicted = true;
   }
 
   // --- sub-pixel edges of each side, lines in undistorted pixels
@@ -288,39 +315,21 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
     std::reverse(csig.begin(), csig.end());
   }
 
-  // --- orientation from the notch: for each cyclic labelling, the ring's grey level at +x of {o}
-  const double r0 = g.s(g.ring_inner_radius), r1 = g.s(g.notch_outer_radius), ro = g.s(g.ring_outer_radius);
-  std::array<double, 4> notch{};
+  // --- labels: of the 4 cyclic labellings, the one whose +x of {o} points at the ring's notch
+  const double r_mid = 0.5 * (g.s(g.ring_inner_radius) + g.s(g.notch_outer_radius));
+  int kbest = 0;
+  double best_d = std::numeric_limits<double>::infinity();
   for (int k = 0; k < 4; ++k) {
     std::array<Eigen::Vector2d, 4> lab;
     for (int i = 0; i < 4; ++i) lab[i] = c[(i + k) % 4];
-    const Eigen::Matrix3d H = corner_homography(lab, g);
-    double sum = 0;
-    int cnt = 0;
-    for (double fr : {0.25, 0.5, 0.75}) {
-      const double rr = r0 + fr * (r1 - r0);
-      for (double ang = -0.7; ang <= 0.7001; ang += 0.35) {
-        const double th = ang * g.notch_half_angle;
-        Eigen::Vector3d x = H * Eigen::Vector3d(rr * std::cos(th), rr * std::sin(th), 1.0);
-        const Eigen::Vector2d px = to_image(cam, x.head<2>() / x.z());
-        const double v = sample(gray, px.x(), px.y());
-        if (!std::isnan(v)) {
-          sum += v;
-          ++cnt;
-        }
-      }
+    const Eigen::Vector3d x = corner_homography(lab, g) * Eigen::Vector3d(r_mid, 0, 1.0);
+    const double d = (to_image(cam, x.head<2>() / x.z()) - notch.px).norm();
+    if (d < best_d) {
+      best_d = d;
+      kbest = k;
     }
-    notch[k] = cnt ? sum / cnt : -1e9;
   }
-  (void)ro;
-  int kbest = 0;
-  for (int k = 1; k < 4; ++k)
-    if (notch[k] > notch[kbest]) kbest = k;
-  double second = -1e9;
-  for (int k = 0; k < 4; ++k)
-    if (k != kbest) second = std::max(second, notch[k]);
-  fit.notch_contrast = (notch[kbest] - second) / std::max(1.0, ring.paper_level - ring.ink_level);
-  if (fit.notch_contrast < options.min_notch_contrast) return fail("frame: orientation notch not found");
+  fit.notch_contrast = notch.contrast;
   for (int i = 0; i < 4; ++i) {
     fit.corners_undistorted[i] = c[(i + kbest) % 4];
     fit.corner_sigma_px[i] = csig[(i + kbest) % 4];

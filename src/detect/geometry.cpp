@@ -83,12 +83,19 @@ std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, 
     }
   }
   if (best < 0) return std::nullopt;
-  double offset = 0;
-  if (best - 1 >= h && best + 1 < n_samples - h) {
-    const double a = d[best - 1], b = d[best], c = d[best + 1];
-    const double den = a - 2 * b + c;
-    if (den < 0) offset = std::clamp(0.5 * (a - c) / den, -0.5, 0.5);
+  // Centroid of the derivative's peak (where it stays above a quarter of its maximum): unbiased for
+  // a symmetric blur, and unlike a parabola it is not fooled by the flat top that bilinear
+  // interpolation gives an edge aligned with the pixel grid.
+  int lo = best, hi = best;
+  while (lo - 1 >= h && d[lo - 1] > 0.25 * best_d) --lo;
+  while (hi + 1 < n_samples - h && d[hi + 1] > 0.25 * best_d) ++hi;
+  double sw = 0, sk = 0;
+  for (int k = lo; k <= hi; ++k) {
+    const double w = d[k] - 0.25 * best_d;
+    sw += w;
+    sk += w * k;
   }
+  const double offset = sw > 0 ? sk / sw - best : 0.0;
   return EdgeHit{s0 + (best + offset) * step, best_d};
 }
 

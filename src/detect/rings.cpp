@@ -102,7 +102,10 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
 
   // --- coarse candidates from every pyramid level
   std::vector<Coarse> coarse;
-  cv::Mat level = gray;
+  // Level 0 is smoothed for the threshold only (sensor noise would fray the contours); the higher
+  // levels are smoothed by the pyramid itself. Edges are always measured on the original image.
+  cv::Mat level;
+  cv::GaussianBlur(gray, level, cv::Size(3, 3), 0.8);
   for (int L = 0;; ++L) {
     const double f = std::ldexp(1.0, L);
     const double rmin = (L == 0) ? options.min_ring_radius_px : kLevelMinRadius;
@@ -114,31 +117,38 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
                           std::min(block, 2 * (std::min(level.cols, level.rows) / 2) - 1), 8);
     std::vector<std::vector<cv::Point>> contours;
     cv::findContours(bin, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+    std::vector<cv::Point> hull, outer_pts;
     for (const auto& c : contours) {
       if (c.size() < 8) continue;
-      const double area = cv::contourArea(c);
-      if (area < M_PI * rmin * rmin * 0.5 || area > M_PI * rmax * rmax * 1.3) continue;
-      cv::RotatedRect box = cv::fitEllipse(c);
+      // The convex hull, not the contour: the blurred notch can open the ring into a C, whose
+      // contour runs along both edges; its hull is still the outer ellipse.
+      cv::convexHull(c, hull);
+      const double area = cv::contourArea(hull);
+      if (area < M_PI * rmin * rmin * 0.6 || area > M_PI * rmax * rmax * 1.3) continue;
+      outer_pts.clear();
+      for (const auto& p : c)
+        if (cv::pointPolygonTest(hull, cv::Point2f(p.x, p.y), true) > -0.51) outer_pts.push_back(p);
+      if (outer_pts.size() < 8) continue;
+      cv::RotatedRect box = cv::fitEllipse(outer_pts);
       const double a = 0.5 * std::max(box.size.width, box.size.height);
       const double b = 0.5 * std::min(box.size.width, box.size.height);
       if (!(b > 0) || a < rmin || a > rmax * 1.15) continue;
       if (b / a < 0.2) continue;  // beyond ~78 deg of tilt
       const double ell_area = M_PI * a * b;
-      if (area < 0.8 * ell_area || area > 1.15 * ell_area) continue;
+      if (area < 0.8 * ell_area || area > 1.2 * ell_area) continue;
       Ellipse e;
       e.center = Eigen::Vector2d(box.center.x, box.center.y);
       e.semi_major = a;
       e.semi_minor = b;
       e.angle = box.angle * M_PI / 180.0 + (box.size.height > box.size.width ? M_PI / 2 : 0.0);
-      // Contour points near the ellipse (in pixels of this level).
       double ss = 0;
-      for (const auto& p : c) ss += std::pow(ellipse_distance(e, Eigen::Vector2d(p.x, p.y)), 2);
-      if (std::sqrt(ss / c.size()) > 0.6 + 0.06 * a) continue;
+      for (const auto& p : outer_pts) ss += std::pow(ellipse_distance(e, Eigen::Vector2d(p.x, p.y)), 2);
+      if (std::sqrt(ss / outer_pts.size()) > 0.6 + 0.06 * a) continue;
       coarse.push_back({scale_ellipse(e, f), L});
     }
     if (top) break;
     cv::Mat next;
-    cv::pyrDown(level, next);
+    cv::pyrDown(L == 0 ? gray : level, next);
     level = next;
   }
 
