@@ -33,7 +33,7 @@ struct Options {
   marker::Geometry geometry;        // the printed landmark (scale!)
   // step 1
   double min_ring_radius_px = 2.5;  // smallest outer ring radius searched (px)
-  double ring_ratio_tolerance = 0.12;  // |measured inner/outer radius ratio - standard| / standard
+  double ring_ratio_tolerance = 0.07;  // |measured inner/outer radius ratio - standard| / standard
   // step 2
   double min_frame_side_px = 8.0;   // below this, stop at the rings
   double min_notch_contrast = 0.12; // orientation notch: (notch - ring) / (paper - ink) at least

@@ -14,6 +14,37 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+// The remap tables of a camera (cached: a video uses one camera for every frame).
+cv::Mat undistorted_image(const cv::Mat& gray, const camera::Camera& cam) {
+  struct Cache {
+    Eigen::Matrix3d K;
+    std::array<double, 5> dist;
+    int w = 0, h = 0;
+    cv::Mat map_x, map_y;
+  };
+  static thread_local Cache cache;
+  if (cache.w != cam.width || cache.h != cam.height || cache.K != cam.K || cache.dist != cam.dist) {
+    cache.K = cam.K;
+    cache.dist = cam.dist;
+    cache.w = cam.width;
+    cache.h = cam.height;
+    cache.map_x.create(cam.height, cam.width, CV_32F);
+    cache.map_y.create(cam.height, cam.width, CV_32F);
+    for (int v = 0; v < cam.height; ++v) {
+      float* mx = cache.map_x.ptr<float>(v);
+      float* my = cache.map_y.ptr<float>(v);
+      for (int u = 0; u < cam.width; ++u) {
+        const Eigen::Vector2d src = cam.to_pixel(cam.distort(cam.to_normalised(Eigen::Vector2d(u, v))));
+        mx[u] = static_cast<float>(src.x());
+        my[u] = static_cast<float>(src.y());
+      }
+    }
+  }
+  cv::Mat out;
+  cv::remap(gray, out, cache.map_x, cache.map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(128));
+  return out;
+}
+
 }  // namespace
 
 const char* to_string(Stage stage) {
@@ -51,12 +82,18 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
   std::vector<Rejected>* rejected = options.keep_rejected ? &out.rejected : nullptr;
   const marker::Geometry& g = options.geometry;
 
-  // step 0: grey
+  // step 0: grey, and with lens distortion the image the ideal pinhole camera would see (every later
+  // step then deals with straight lines and true ellipses; the results are mapped back at the end)
   cv::Mat gray;
   if (image.channels() == 1) {
     gray = image;
   } else {
     cv::cvtColor(image, gray, image.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
+  }
+  camera::Camera pinhole = camera;
+  if (camera.has_distortion()) {
+    gray = undistorted_image(gray, camera);
+    pinhole.dist = {};
   }
   out.timing.prepare = ms_since(t_start);
 
@@ -70,15 +107,15 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
     lm.stage = Stage::Rings;
     lm.outer = ring.outer;
     lm.inner = ring.inner;
-    lm.ring_center_px = ring.center_px;
-    lm.bearing = camera.unproject(ring.center_px);
+    lm.ring_center_px = camera.to_pixel(camera.distort(camera.to_normalised(ring.center_px)));
+    lm.bearing = pinhole.unproject(ring.center_px);
     const double r_px = ring.outer.semi_major;
     lm.range_m = camera.fx() * g.s(g.ring_outer_radius) / r_px;
 
     // step 2: frame
     t = Clock::now();
     std::string why;
-    auto frame = internal::find_frame(gray, camera, ring, options, &why);
+    auto frame = internal::find_frame(gray, pinhole, ring, options, &why);
     out.timing.frame += ms_since(t);
     if (!frame) {
       if (rejected && !why.empty()) rejected->push_back({ring.center_px, why});
@@ -86,7 +123,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       continue;
     }
     lm.stage = Stage::Frame;
-    lm.corners_px = frame->corners_px;
+    for (int i = 0; i < 4; ++i) lm.corners_px[i] = camera.to_pixel(camera.distort(camera.to_normalised(frame->corners_px[i])));
     lm.notch_contrast = frame->notch_contrast;
     lm.line_fit_rms_px = frame->line_rms_px;
 
@@ -113,7 +150,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       auto undist = [&](const std::vector<Eigen::Vector2d>& pts) {
         std::vector<Eigen::Vector2d> u;
         u.reserve(pts.size());
-        for (const auto& p : pts) u.push_back(camera.has_distortion() ? camera.undistort_pixel(p).point : p);
+        for (const auto& p : pts) u.push_back(p);
         return u;
       };
       jin.outer_edge = undist(ring.outer_edge);
@@ -170,7 +207,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
     if (options.decode) {
       t = Clock::now();
       const Eigen::Matrix3d H = internal::corner_homography(frame->corners_undistorted, g);
-      internal::ReadResult rr = internal::read_qr(gray, camera, H, ring, options);
+      internal::ReadResult rr = internal::read_qr(gray, pinhole, H, ring, options);
       if (!rr.text.empty()) {
         lm.payload_text = rr.text;
         lm.qr_version = rr.version;

@@ -36,10 +36,13 @@ Ellipse shrink(const Ellipse& e, double ratio, const Eigen::Vector2d& center) {
 }
 
 // Sub-pixel points of an elliptical edge near `guess`: dark on the inside when `dark_inside`.
+int edge_samples(const Ellipse& e) {
+  return std::clamp(static_cast<int>(2 * M_PI * 0.5 * (e.semi_major + e.semi_minor) / 1.5), 24, 256);
+}
+
 std::vector<Eigen::Vector2d> edge_points(const cv::Mat& gray, const Ellipse& guess, bool dark_inside,
                                          double search_px, double min_strength) {
-  const double r = 0.5 * (guess.semi_major + guess.semi_minor);
-  const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.5), 24, 256);
+  const int n = edge_samples(guess);
   std::vector<Eigen::Vector2d> pts;
   pts.reserve(n);
   for (int i = 0; i < n; ++i) {
@@ -68,7 +71,7 @@ void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c,
     int cnt = 0;
     for (int j = 0; j < m; ++j) {
       const double f = r0 + (r1 - r0) * (j + 0.5) / m;
-      const Eigen::Vector2d q = c + f * (p - e.center) + f * (e.center - c);
+      const Eigen::Vector2d q = c + f * (p - c);
       double v = sample(gray, q.x(), q.y());
       if (!std::isnan(v)) {
         sum += v;
@@ -115,16 +118,23 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     const int block = 2 * static_cast<int>(std::ceil(rmax)) + 1;
     cv::adaptiveThreshold(level, bin, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV,
                           std::min(block, 2 * (std::min(level.cols, level.rows) / 2) - 1), 8);
+    // Outer contours of dark components, and their holes: the ring's hole (its inner edge) stays a
+    // clean ellipse when the ring touches dark surroundings, where its outer contour does not.
     std::vector<std::vector<cv::Point>> contours;
-    cv::findContours(bin, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+    std::vector<cv::Vec4i> hierarchy;
+    cv::findContours(bin, contours, hierarchy, cv::RETR_CCOMP, cv::CHAIN_APPROX_NONE);
     std::vector<cv::Point> hull, outer_pts;
-    for (const auto& c : contours) {
+    for (size_t ci = 0; ci < contours.size(); ++ci) {
+      const auto& c = contours[ci];
       if (c.size() < 8) continue;
+      const bool hole = hierarchy[ci][3] >= 0;
+      const double size_scale = hole ? ratio : 1.0;  // a hole's radius is the ring's inner radius
       // The convex hull, not the contour: the blurred notch can open the ring into a C, whose
       // contour runs along both edges; its hull is still the outer ellipse.
       cv::convexHull(c, hull);
       const double area = cv::contourArea(hull);
-      if (area < M_PI * rmin * rmin * 0.6 || area > M_PI * rmax * rmax * 1.3) continue;
+      const double rmin_c = rmin * size_scale, rmax_c = rmax * size_scale;
+      if (area < M_PI * rmin_c * rmin_c * 0.6 || area > M_PI * rmax_c * rmax_c * 1.3) continue;
       outer_pts.clear();
       for (const auto& p : c)
         if (cv::pointPolygonTest(hull, cv::Point2f(p.x, p.y), true) > -0.51) outer_pts.push_back(p);
@@ -132,7 +142,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       cv::RotatedRect box = cv::fitEllipse(outer_pts);
       const double a = 0.5 * std::max(box.size.width, box.size.height);
       const double b = 0.5 * std::min(box.size.width, box.size.height);
-      if (!(b > 0) || a < rmin || a > rmax * 1.15) continue;
+      if (!(b > 0) || a < rmin_c || a > rmax_c * 1.15) continue;
       if (b / a < 0.2) continue;  // beyond ~78 deg of tilt
       const double ell_area = M_PI * a * b;
       if (area < 0.8 * ell_area || area > 1.2 * ell_area) continue;
@@ -144,6 +154,10 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       double ss = 0;
       for (const auto& p : outer_pts) ss += std::pow(ellipse_distance(e, Eigen::Vector2d(p.x, p.y)), 2);
       if (std::sqrt(ss / outer_pts.size()) > 0.6 + 0.06 * a) continue;
+      if (hole) {
+        e.semi_major /= ratio;
+        e.semi_minor /= ratio;
+      }
       coarse.push_back({scale_ellipse(e, f), L});
     }
     if (top) break;
@@ -162,13 +176,15 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // Outer edge: dark inside, search within about half the ring width.
     const double search = std::max(1.5, 0.45 * width);
     std::vector<Eigen::Vector2d> pts = edge_points(gray, e0, true, search, 4.0);
-    if (pts.size() < 12) {
+    // The landmark's white margin gives the ring a clean outer edge all around.
+    const int n_samples = edge_samples(e0);
+    if (pts.size() < 0.75 * n_samples) {
       reject(e0.center, "rings: too few outer edge points");
       continue;
     }
     RingCandidate rc;
     auto outer = fit_ellipse(pts, std::max(1.0, 0.1 * width), &rc.outer_edge);
-    if (!outer || outer->points < 0.6 * pts.size()) {
+    if (!outer || outer->points < 0.65 * n_samples) {
       reject(e0.center, "rings: outer edge is not an ellipse");
       continue;
     }
@@ -184,6 +200,16 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     const double contrast = std::max(outside_level, inner_high) - ring_level;
     if (contrast < 20 || inner_level - ring_level < 0.3 * contrast) {
       reject(rc.outer.center, "rings: no lighter band inside the ring (a disc or a blob)");
+      continue;
+    }
+    // The whole ring band is ink: its inner and outer thirds must both be dark (a thin circle is not).
+    band_stats(gray, rc.outer, rc.outer.center, ratio + 0.03, ratio + 0.08, vals);
+    const double ring_inner_third = percentile(vals, 0.5);
+    band_stats(gray, rc.outer, rc.outer.center, 0.90, 0.96, vals);
+    const double ring_outer_third = percentile(vals, 0.5);
+    const double dark_limit = ring_level + 0.35 * contrast;
+    if (r > 8 && (ring_inner_third > dark_limit || ring_outer_third > dark_limit)) {
+      reject(rc.outer.center, "rings: the ring band is not dark across its width (a thin circle)");
       continue;
     }
     rc.ink_level = ring_level;
@@ -222,21 +248,35 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     out.push_back(std::move(rc));
   }
 
-  // --- one candidate per ring (the pyramid levels overlap)
+  // --- one candidate per ring: the pyramid levels overlap, and landmarks do not nest, so anything
+  // inside a larger ring (its QR code's finder patterns, say) is part of it
   std::sort(out.begin(), out.end(), [](const RingCandidate& a, const RingCandidate& b) {
     return a.outer.semi_major * a.outer.points > b.outer.semi_major * b.outer.points;
   });
-  std::vector<RingCandidate> unique;
+  std::vector<RingCandidate> by_size;
   for (auto& c : out) {
     bool dup = false;
-    for (const auto& u : unique) {
+    for (const auto& u : by_size) {
       if ((u.outer.center - c.outer.center).norm() < 0.3 * u.outer.semi_major &&
           std::abs(u.outer.semi_major / c.outer.semi_major - 1) < 0.3) {
         dup = true;
         break;
       }
     }
-    if (!dup) unique.push_back(std::move(c));
+    if (!dup) by_size.push_back(std::move(c));
+  }
+  std::sort(by_size.begin(), by_size.end(),
+            [](const RingCandidate& a, const RingCandidate& b) { return a.outer.semi_major > b.outer.semi_major; });
+  std::vector<RingCandidate> unique;
+  for (auto& c : by_size) {
+    bool inside = false;
+    for (const auto& u : unique)
+      if (ellipse_distance(u.outer, c.outer.center) < 0) inside = true;
+    if (inside) {
+      reject(c.outer.center, "rings: inside a larger ring");
+      continue;
+    }
+    unique.push_back(std::move(c));
   }
   return unique;
 }

@@ -2,6 +2,10 @@
 
 #include <cmath>
 
+#include <Eigen/Eigenvalues>
+#include <opencv2/imgproc.hpp>
+
+#include "qrlandmark/common.hpp"
 #include "qrlandmark/detect.hpp"
 #include "qrlandmark/imaging.hpp"
 
@@ -75,4 +79,71 @@ TEST(Detect, NothingOnClutter) {
     auto d = qrl::detect::detect(img, s.cam);
     EXPECT_EQ(d.landmarks.size(), 0u) << "seed " << seed;
   }
+}
+
+TEST(Detect, SeveralLandmarksWithLensDistortionAndNoise) {
+  Scene s;
+  s.cam.dist = {-0.25, 0.08, 0.001, -0.0005, 0.0};
+  qrl::marker::Pattern nav{"xy:0500,0400w10000 0000 0500 0000d10250 0000 0090 0001P10000 0200 0120 0000000"};
+  qrl::imaging::RenderOptions opt;
+  opt.defocus_sigma_px = 0.6;
+  opt.noise_sigma = 3;
+  opt.background = qrl::imaging::Background::Clutter;
+  opt.seed = 5;
+  std::vector<qrl::imaging::SceneLandmark> scene = {
+      {&s.pattern, qrl::imaging::view_pose(1.2, 0.3, 0.05, 0.2, {-170, -60}, &s.cam)},
+      {&nav, qrl::imaging::view_pose(1.0, -0.4, -0.1, -0.3, {170, 80}, &s.cam)}};
+  auto r = qrl::imaging::render(s.cam, scene, opt);
+  auto d = qrl::detect::detect(r.image, s.cam);
+  ASSERT_EQ(d.landmarks.size(), 2u);
+  int decoded = 0;
+  for (const auto& lm : d.landmarks) {
+    // Match to the nearest truth.
+    const auto& gt = (lm.ring_center_px - r.truth[0].ring_center_px).norm() <
+                             (lm.ring_center_px - r.truth[1].ring_center_px).norm()
+                         ? r.truth[0]
+                         : r.truth[1];
+    ASSERT_NE(lm.stage, qrl::detect::Stage::Rings);
+    EXPECT_LT(max_corner_error(lm, gt), 0.3);
+    ASSERT_TRUE(lm.pose.has_value());
+    EXPECT_LT(qrl::pose::rotation_error(lm.pose->best.cam_T_landmark, gt.cam_T_landmark), qrl::deg2rad(2.0));
+    if (lm.stage == qrl::detect::Stage::Decoded) ++decoded;
+  }
+  EXPECT_EQ(decoded, 2);
+}
+
+TEST(Detect, CovarianceIsPositiveDefiniteAndConsistent) {
+  Scene s;
+  qrl::imaging::RenderOptions opt;
+  opt.noise_sigma = 2;
+  auto r = s.render(2.0, 35, opt, 5, 20);
+  auto d = qrl::detect::detect(r.image, s.cam);
+  ASSERT_EQ(d.landmarks.size(), 1u);
+  ASSERT_TRUE(d.landmarks[0].pose.has_value());
+  const auto& C = d.landmarks[0].pose->covariance;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(0.5 * (C + C.transpose()));
+  EXPECT_GT(es.eigenvalues().minCoeff(), 0.0);
+  // The translation error is within 5 sigma of the reported covariance.
+  const Eigen::Vector3d e =
+      d.landmarks[0].pose->best.cam_T_landmark.translation() - r.truth[0].cam_T_landmark.translation();
+  const double m2 = e.transpose() * C.topLeftCorner<3, 3>().inverse() * e;
+  EXPECT_LT(m2, 25.0);
+}
+
+TEST(Detect, WrongSizedImageIsAnError) {
+  Scene s;
+  cv::Mat img(100, 100, CV_8UC1, cv::Scalar(128));
+  EXPECT_THROW(qrl::detect::detect(img, s.cam), qrl::Error);
+  EXPECT_THROW(qrl::detect::detect(cv::Mat(), s.cam), qrl::Error);
+}
+
+TEST(Detect, FilledDiscsAndThinCirclesAreRejected) {
+  Scene s;
+  cv::Mat img(480, 640, CV_8UC1, cv::Scalar(128));
+  cv::circle(img, {150, 150}, 40, cv::Scalar(30), cv::FILLED, cv::LINE_AA);
+  cv::circle(img, {400, 200}, 50, cv::Scalar(30), 3, cv::LINE_AA);
+  cv::circle(img, {300, 380}, 30, cv::Scalar(220), cv::FILLED, cv::LINE_AA);
+  cv::circle(img, {300, 380}, 30, cv::Scalar(30), 2, cv::LINE_AA);
+  auto d = qrl::detect::detect(img, s.cam);
+  EXPECT_EQ(d.landmarks.size(), 0u);
 }
