@@ -2,7 +2,9 @@
 add_library(qrl_build_flags INTERFACE)
 target_compile_options(qrl_build_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wno-unused-parameter)
 if(QRL_WERROR)
-  target_compile_options(qrl_build_flags INTERFACE -Werror)
+  # -Wrestrict is kept as a warning: GCC 12 reports false positives inside libstdc++ for
+  # `"literal" + std::to_string(...)` (GCC bug 105329).
+  target_compile_options(qrl_build_flags INTERFACE -Werror -Wno-error=restrict)
 endif()
 if(QRL_SANITIZE)
   target_compile_options(qrl_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
