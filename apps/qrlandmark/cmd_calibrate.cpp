@@ -1,6 +1,4 @@
 // `qrlandmark calibrate intrinsics|extrinsics`: camera calibration (paper 3.2, docs/calibration.md).
-#include <opencv2/imgcodecs.hpp>
-
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -8,6 +6,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -49,7 +48,8 @@ qrl::calib::Chessboard parse_chessboard(const std::string& spec, double square) 
     }
     return v;
   };
-  if (x == std::string::npos) throw UsageError("--chessboard: '" + spec + "' is not COLSxROWS (inner corners, e.g. 7x7)");
+  if (x == std::string::npos)
+    throw UsageError("--chessboard: '" + spec + "' is not COLSxROWS (inner corners, e.g. 7x7)");
   qrl::calib::Chessboard b{parse_int(spec.substr(0, x)), parse_int(spec.substr(x + 1)), square};
   if (std::string e = b.validate(); !e.empty()) throw UsageError("--chessboard/--square: " + e);
   return b;
@@ -61,7 +61,8 @@ std::array<Eigen::Vector2d, 4> parse_corners(const std::string& option, const st
   size_t start = 0;
   while (true) {
     const size_t comma = text.find(',', start);
-    v.push_back(parse_number(option, text.substr(start, comma == std::string::npos ? std::string::npos : comma - start)));
+    v.push_back(parse_number(
+        option, text.substr(start, comma == std::string::npos ? std::string::npos : comma - start)));
     if (comma == std::string::npos) break;
     start = comma + 1;
   }
@@ -117,10 +118,10 @@ void run_intrinsics(const IntrinsicsFlags& f) {
   const auto& sd = r.intrinsics_std;
   std::printf("RMS reprojection error: %.4f px (%d views, %d corners)\n", r.rms_px, r.used_views,
               r.used_views * board.cols * board.rows);
-  std::printf("image %dx%d  fx %.2f (+-%.2f)  fy %.2f (+-%.2f)  cx %.2f (+-%.2f)  cy %.2f (+-%.2f) px\n", c.width,
-              c.height, c.fx(), sd[0], c.fy(), sd[1], c.cx(), sd[2], c.cy(), sd[3]);
-  std::printf("plumb_bob  k1 %.5f  k2 %.5f  p1 %.5f  p2 %.5f  k3 %.5f\n", c.dist[0], c.dist[1], c.dist[2], c.dist[3],
-              c.dist[4]);
+  std::printf("image %dx%d  fx %.2f (+-%.2f)  fy %.2f (+-%.2f)  cx %.2f (+-%.2f)  cy %.2f (+-%.2f) px\n",
+              c.width, c.height, c.fx(), sd[0], c.fy(), sd[1], c.cx(), sd[2], c.cy(), sd[3]);
+  std::printf("plumb_bob  k1 %.5f  k2 %.5f  p1 %.5f  p2 %.5f  k3 %.5f\n", c.dist[0], c.dist[1], c.dist[2],
+              c.dist[3], c.dist[4]);
   qrl::camera::write_camera_info(c, f.output);
   std::cout << "wrote " << f.output << "\n";
 }
@@ -139,6 +140,7 @@ struct ExtrinsicsFlags {
   std::string target = "paper";
   double target_side = 0.143;
   double corner_sigma = 0.5;
+  bool no_refine = false;
   std::string output;
 };
 
@@ -152,24 +154,27 @@ struct ViewSpec {
 
 // The per-image measurement cam_T_target(image): from the target's 4 corner pixels. Until the landmark
 // detector (qrl::detect) is wired in here, the corners come from the command line.
-qrl::calib::TargetPose measure_view(const qrl::camera::Camera& cam, const ViewSpec& v, double side, double sigma) {
+qrl::calib::TargetPose measure_view(const qrl::camera::Camera& cam, const ViewSpec& v, double side,
+                                    double sigma) {
   if (!v.corners) {
-    throw UsageError(v.label + ": automatic detection of the target is not available yet; give its corners with " +
-                     (v.label == "before" ? std::string("--corners-before") : std::string("--corners-after")) +
-                     " u1,v1,...,u4,v4");
+    throw UsageError(
+        v.label + ": automatic detection of the target is not available yet; give its corners with " +
+        (v.label == "before" ? std::string("--corners-before") : std::string("--corners-after")) +
+        " u1,v1,...,u4,v4");
   }
   return qrl::calib::cam_T_target_from_corners(cam, *v.corners, side, sigma);
 }
 
 void check_image_size(const qrl::camera::Camera& cam, const std::string& camera_arg, const fs::path& image) {
   std::error_code ec;
-  if (!fs::is_regular_file(image, ec)) throw qrl::Error("cannot read image '" + image.string() + "': no such file");
+  if (!fs::is_regular_file(image, ec))
+    throw qrl::Error("cannot read image '" + image.string() + "': no such file");
   const cv::Mat m = cv::imread(image.string(), cv::IMREAD_UNCHANGED);
   if (m.empty()) throw qrl::Error("cannot read image '" + image.string() + "': not a readable image");
   if (m.cols != cam.width || m.rows != cam.height) {
-    throw qrl::Error("image '" + image.string() + "' is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
-                     " but the camera '" + camera_arg + "' is calibrated for " + std::to_string(cam.width) + "x" +
-                     std::to_string(cam.height));
+    throw qrl::Error("image '" + image.string() + "' is " + std::to_string(m.cols) + "x" +
+                     std::to_string(m.rows) + " but the camera '" + camera_arg + "' is calibrated for " +
+                     std::to_string(cam.width) + "x" + std::to_string(cam.height));
   }
 }
 
@@ -177,23 +182,29 @@ void run_extrinsics(const ExtrinsicsFlags& f) {
   namespace cb = qrl::calib;
   // Step 1: the options alone (before reading any file).
   const size_t n_after = std::max(f.after.size(), f.corners_after.size());
-  if (n_after == 0) throw UsageError("give at least one view after a rotation: --after IMG and/or --corners-after");
+  if (n_after == 0)
+    throw UsageError("give at least one view after a rotation: --after IMG and/or --corners-after");
   if (!f.after.empty() && !f.corners_after.empty() && f.after.size() != f.corners_after.size()) {
-    throw UsageError(std::to_string(f.after.size()) + " --after images but " + std::to_string(f.corners_after.size()) +
+    throw UsageError(std::to_string(f.after.size()) + " --after images but " +
+                     std::to_string(f.corners_after.size()) +
                      " --corners-after: give one of each per rotated view");
   }
   if (f.angles_deg.size() != n_after) {
     throw UsageError(std::to_string(n_after) + " rotated views but " + std::to_string(f.angles_deg.size()) +
                      " --angle values: give one --angle (degrees) per rotated view, in the same order");
   }
-  if (f.before.empty() && f.corners_before.empty()) throw UsageError("give the first view: --before IMG and/or --corners-before");
-  if (f.origin != "floor" && f.origin != "top") throw UsageError("--origin: '" + f.origin + "' is not floor or top");
-  if (f.target != "paper" && f.target != "upright") throw UsageError("--target: '" + f.target + "' is not paper or upright");
+  if (f.before.empty() && f.corners_before.empty())
+    throw UsageError("give the first view: --before IMG and/or --corners-before");
+  if (f.origin != "floor" && f.origin != "top")
+    throw UsageError("--origin: '" + f.origin + "' is not floor or top");
+  if (f.target != "paper" && f.target != "upright")
+    throw UsageError("--target: '" + f.target + "' is not paper or upright");
   if (!(f.target_side > 0)) throw UsageError("--target-side must be > 0 (m)");
   if (!(f.corner_sigma > 0)) throw UsageError("--corner-sigma must be > 0 (px)");
 
   cb::ExtrinsicsInput in;
-  in.robot_R_target = f.target == "paper" ? cb::paper_robot_R_target() : cb::upright_landmark_robot_R_target();
+  in.robot_R_target =
+      f.target == "paper" ? cb::paper_robot_R_target() : cb::upright_landmark_robot_R_target();
   in.target_height = f.target_height;
   in.robot_height = f.robot_height;
   in.origin = f.origin == "floor" ? cb::RobotOrigin::kFloor : cb::RobotOrigin::kTopSurface;
@@ -230,15 +241,17 @@ void run_extrinsics(const ExtrinsicsFlags& f) {
     cb::TargetPose p = measure_view(cam, views[i], f.target_side, f.corner_sigma);
     if (!p.ok()) throw qrl::Error(views[i].label + ": " + p.failure);
     if (p.ambiguous) {
-      qrl::cli::warn(views[i].label + ": the target's pose is ambiguous (planar ambiguity): its tilt may be wrong; "
+      qrl::cli::warn(views[i].label +
+                     ": the target's pose is ambiguous (planar ambiguity): its tilt may be wrong; "
                      "take the image closer or at an angle");
     }
-    std::printf("%-9s  %9.3f  %6.3f  %10.4f\n", views[i].label.c_str(), i == 0 ? 0.0 : f.angles_deg[i - 1], p.rms_px,
-                p.cam_T_target.translation().norm());
+    std::printf("%-9s  %9.3f  %6.3f  %10.4f\n", views[i].label.c_str(), i == 0 ? 0.0 : f.angles_deg[i - 1],
+                p.rms_px, p.cam_T_target.translation().norm());
     poses.push_back(p);
   }
   in.cam_T_target_before = poses[0].cam_T_target;
-  for (size_t k = 0; k < n_after; ++k) in.after.push_back({qrl::deg2rad(f.angles_deg[k]), poses[k + 1].cam_T_target});
+  for (size_t k = 0; k < n_after; ++k)
+    in.after.push_back({qrl::deg2rad(f.angles_deg[k]), poses[k + 1].cam_T_target});
 
   // Step 4: the calibration.
   const cb::ExtrinsicsResult r = cb::calibrate_extrinsics(in);
@@ -256,7 +269,24 @@ void run_extrinsics(const ExtrinsicsFlags& f) {
   std::printf("  residuals: rotation max %.3f deg, x-y max %.4f m, z spread %.4f m, x-y condition %.2f\n",
               qrl::rad2deg(worst_rot), worst_xy, r.z_spread, r.xy_condition);
   std::cout << "  urdf: " << cb::urdf_origin(r.robot_T_cam) << "\n";
-  cb::write_extrinsics(f.output, r, in);
+
+  // Step 5: the joint refinement on every view's corners (separate step; --no-refine skips it).
+  if (f.no_refine) {
+    cb::write_extrinsics(f.output, r, in);
+  } else {
+    std::vector<cb::CornerView> cv;
+    for (size_t i = 0; i < views.size(); ++i)
+      cv.push_back({i == 0 ? 0.0 : qrl::deg2rad(f.angles_deg[i - 1]), *views[i].corners});
+    const cb::ExtrinsicsRefinement ref = cb::refine_extrinsics(cam, cv, f.target_side, in, r);
+    const Eigen::Vector3d rt = ref.robot_T_cam.translation();
+    const Eigen::Vector3d rr = cb::rpy_from_rotation(ref.robot_T_cam.linear());
+    std::printf("refined on all corners: rms %.3f px (closed form %.3f px), %d iterations%s\n", ref.rms_px,
+                ref.initial_rms_px, ref.iterations, ref.converged ? "" : " (not converged)");
+    std::printf("  xyz %.4f %.4f %.4f m   rpy %.3f %.3f %.3f deg\n", rt.x(), rt.y(), rt.z(),
+                qrl::rad2deg(rr.x()), qrl::rad2deg(rr.y()), qrl::rad2deg(rr.z()));
+    std::cout << "  urdf: " << cb::urdf_origin(ref.robot_T_cam) << "\n";
+    cb::write_extrinsics(f.output, r, in, &ref);
+  }
   std::cout << "wrote " << f.output << "\n";
 }
 
@@ -274,13 +304,14 @@ const qrl::cli::Registrar registrar(50, [](CLI::App& root) {
   intr->add_option("--subpix-win", fi->subpix_win,
                    "cv::cornerSubPix winSize (half side, px: the window is 2w+1 wide)")
       ->capture_default_str();
-  intr->add_option("--min-views", fi->min_views, "Refuse fewer usable views than this (>= 3)")->capture_default_str();
+  intr->add_option("--min-views", fi->min_views, "Refuse fewer usable views than this (>= 3)")
+      ->capture_default_str();
   intr->callback([fi] { run_intrinsics(*fi); });
 
   auto fe = std::make_shared<ExtrinsicsFlags>();
-  CLI::App* ext = calibrate.add_subcommand(
-      "extrinsics",
-      "Camera pose on the robot by pure rotation in front of a wall target (paper 3.2); writes robot_T_cam YAML");
+  CLI::App* ext = calibrate.add_subcommand("extrinsics",
+                                           "Camera pose on the robot by pure rotation in front of a wall "
+                                           "target (paper 3.2); writes robot_T_cam YAML");
   ext->add_option("--camera", fe->camera, "camera_info YAML, or 'paper'")->required();
   ext->add_option("--before", fe->before, "Image before the rotation");
   ext->add_option("--after", fe->after, "Image after a rotation (repeatable; one --angle each)")
@@ -293,21 +324,27 @@ const qrl::cli::Registrar registrar(50, [](CLI::App& root) {
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   ext->add_option("--corners-before", fe->corners_before,
                   "Target corners P1..P4 in the first image: u1,v1,u2,v2,u3,v3,u4,v4 (px)");
-  ext->add_option("--corners-after", fe->corners_after, "Target corners P1..P4 in a rotated image (repeatable)")
+  ext->add_option("--corners-after", fe->corners_after,
+                  "Target corners P1..P4 in a rotated image (repeatable)")
       ->expected(1)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
-  ext->add_option("--target-height", fe->target_height, "H_o: height of the target's origin above the floor (m)");
+  ext->add_option("--target-height", fe->target_height,
+                  "H_o: height of the target's origin above the floor (m)");
   ext->add_option("--robot-height", fe->robot_height,
                   "H_R: height of the robot's top surface above the floor (m); required with --origin top");
-  ext->add_option("--origin", fe->origin, "Robot frame origin: floor (under the rotation axis) or top (surface)")
+  ext->add_option("--origin", fe->origin,
+                  "Robot frame origin: floor (under the rotation axis) or top (surface)")
       ->capture_default_str();
-  ext->add_option("--target", fe->target,
-                  "Target orientation on the wall: paper (X_o down, the paper's RR_o) or upright (a qrlandmark "
-                  "landmark, x_o up)")
+  ext->add_option(
+         "--target", fe->target,
+         "Target orientation on the wall: paper (X_o down, the paper's RR_o) or upright (a qrlandmark "
+         "landmark, x_o up)")
       ->capture_default_str();
   ext->add_option("--target-side", fe->target_side, "Side of the target's square (m)")->capture_default_str();
   ext->add_option("--corner-sigma", fe->corner_sigma, "Corner noise (px), for the pose's ambiguity test")
       ->capture_default_str();
+  ext->add_flag("--no-refine", fe->no_refine,
+                "Keep the paper's closed form; skip the joint refinement on every view's corners");
   ext->add_option("--output,-o", fe->output, "Extrinsics YAML to write")->required();
   ext->callback([fe] { run_extrinsics(*fe); });
 });

@@ -30,6 +30,7 @@ struct Flags {
   bool quick = false;
   int threads = 1;
   bool no_plots = false;
+  int save_images = 0;
 };
 
 void run(Flags f, bool images_given, bool fp_given) {
@@ -44,9 +45,12 @@ void run(Flags f, bool images_given, bool fp_given) {
   if (f.threads < 1 || f.threads > 64) throw qrl::UsageError("--threads must be in 1..64");
   if (f.output.empty()) throw qrl::UsageError("--output must not be empty");
 
-  const ed::Plan plan = ed::make_plan(f.quick, f.images_per_cell, f.false_positive_images, f.seed);
+  if (f.save_images < 0) throw qrl::UsageError("--save-images must be >= 0");
+  ed::Plan plan = ed::make_plan(f.quick, f.images_per_cell, f.false_positive_images, f.seed);
+  plan.save_images = f.save_images;
+  plan.save_dir = std::filesystem::path(f.output) / "images";
   std::error_code ec;
-  std::filesystem::create_directories(f.output, ec);
+  std::filesystem::create_directories(f.save_images > 0 ? plan.save_dir : std::filesystem::path(f.output), ec);
   if (ec) throw qrl::Error(f.output + ": cannot create the output folder: " + ec.message());
   if (!ed::Evaluator::have_apriltag()) qrl::cli::warn("built without AprilTag: its columns stay empty");
   // One OpenCV thread per worker: times are single-threaded like the benchmark's, and workers do not
@@ -83,7 +87,7 @@ void run(Flags f, bool images_given, bool fp_given) {
           }
         }
         const int d = ++done;
-        if (d % std::max(1, n_jobs / 20) == 0 || d == n_jobs) {
+        if (d * 20 / n_jobs != (d - 1) * 20 / n_jobs) {  // every 5%
           std::lock_guard lock(mutex);
           std::cerr << "eval detect: " << d << "/" << n_jobs << " jobs, " << static_cast<int>(seconds()) << " s\n";
         }
@@ -102,7 +106,8 @@ void run(Flags f, bool images_given, bool fp_given) {
   std::string cmd = "qrlandmark eval detect -o " + f.output + " --images-per-cell " + std::to_string(f.images_per_cell) +
                     " --false-positive-images " + std::to_string(f.false_positive_images) + " --seed " +
                     std::to_string(f.seed) + " --threads " + std::to_string(f.threads) + (f.quick ? " --quick" : "") +
-                    (f.no_plots ? " --no-plots" : "");
+                    (f.no_plots ? " --no-plots" : "") +
+                    (f.save_images ? " --save-images " + std::to_string(f.save_images) : "");
   const ed::Report rep = ed::write_report(f.output, plan, cells, fps, ed::Evaluator::have_apriltag(), !f.no_plots, cmd,
                                           seconds(), f.threads);
   for (const auto& w : rep.warnings) qrl::cli::warn(w);
@@ -130,6 +135,9 @@ const qrl::cli::Registrar registrar(80, [](CLI::App& root) {
   cmd->add_flag("--quick", f->quick, "A small subset (4 distances, 5 series) for a smoke test");
   cmd->add_option("--threads", f->threads, "Worker threads over cells")->capture_default_str();
   cmd->add_flag("--no-plots", f->no_plots, "Do not run gnuplot");
+  cmd->add_option("--save-images", f->save_images,
+                  "Debugging: save the first N images of every cell (landmark and tag) as PNG in OUTPUT/images")
+      ->capture_default_str();
   cmd->callback([f, images, fp] { run(*f, images->count() > 0, fp->count() > 0); });
 });
 

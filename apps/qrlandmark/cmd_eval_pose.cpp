@@ -77,7 +77,8 @@ bool inside(const Eigen::Isometry3d& T, const std::array<Eigen::Vector3d, 4>& co
 }
 
 // A jittered view of the cell with every corner inside the image: the offset is drawn within the room the
-// centred view leaves, then checked (perspective changes the footprint a little).
+// centred view leaves, then checked (perspective changes the footprint a little). If no jitter fits, the
+// centred view without pitch and roll (the caller checked that it fits).
 Eigen::Isometry3d jittered_view(double distance, double yaw_deg, std::mt19937_64& rng,
                                 const std::array<Eigen::Vector3d, 4>& corners) {
   std::uniform_real_distribution<double> jitter(-deg2rad(kJitterDeg), deg2rad(kJitterDeg)), unit(-1, 1);
@@ -96,8 +97,7 @@ Eigen::Isometry3d jittered_view(double distance, double yaw_deg, std::mt19937_64
                                           Eigen::Vector2d(room_x * unit(rng), room_y * unit(rng)));
     if (inside(T, corners)) return T;
   }
-  throw qrl::Error("eval pose: no view at " + std::to_string(distance) + " m, yaw " + std::to_string(yaw_deg) +
-                   " deg keeps the landmark inside the image");
+  return view_pose(distance, deg2rad(yaw_deg), 0, 0, {0, 0});
 }
 
 struct Trial {
@@ -108,6 +108,7 @@ struct Trial {
 
 struct Cell {
   double sigma = 0, distance = 0, yaw = 0;
+  bool fits = true;  // false: even the centred view leaves the 640x480 image (near and oblique)
   std::array<std::vector<Trial>, kMethods> trials;
   double crb_t_var = 0, crb_r_var = 0;  // mean over the trials of trace(CRB) blocks: m^2, rad^2
 };
@@ -162,7 +163,8 @@ Cell run_cell(double sigma, double distance, double yaw, int trials, std::uint64
   cell.sigma = sigma;
   cell.distance = distance;
   cell.yaw = yaw;
-  for (int i = 0; i < trials; ++i) {
+  cell.fits = inside(view_pose(distance, deg2rad(yaw), 0, 0, {0, 0}), corners);
+  for (int i = 0; cell.fits && i < trials; ++i) {
     const Eigen::Isometry3d truth = jittered_view(distance, yaw, rng, corners);
     const Eigen::Isometry3d mirror = pose::mirror_about_line_of_sight(truth);
     std::vector<Eigen::Vector2d> px;
@@ -203,7 +205,9 @@ struct Stats {
   double t_med = NAN, t_p95 = NAN, r_med = NAN, r_p95 = NAN;  // % of distance, deg
   double t_rms_m = NAN, r_rms_deg = NAN;
   double t_ratio = NAN, r_ratio = NAN;  // RMS / sqrt(trace of the CRB block)
+  double r_ratio_right = NAN;           // the same over the trials on the right branch only (diagnostic)
   double wrong = NAN, ambiguous = NAN;  // rates in [0, 1]
+  double wrong_unflagged = NAN;         // wrong branch and `ambiguous` not raised (refined only)
 };
 
 double quantile(std::vector<double> v, double q) {
@@ -218,8 +222,8 @@ double quantile(std::vector<double> v, double q) {
 Stats stats(const Cell& cell, Method m) {
   Stats s;
   std::vector<double> t, r;
-  double t2 = 0, r2 = 0;
-  int wrong = 0, ambiguous = 0;
+  double t2 = 0, r2 = 0, r2_right = 0;
+  int wrong = 0, ambiguous = 0, wrong_unflagged = 0, right = 0;
   for (const Trial& x : cell.trials[m]) {
     ++s.trials;
     if (!x.ok) {
@@ -232,9 +236,14 @@ Stats stats(const Cell& cell, Method m) {
     r2 += x.r_err_deg * x.r_err_deg;
     wrong += x.wrong_branch;
     ambiguous += x.ambiguous;
+    wrong_unflagged += x.wrong_branch && !x.ambiguous;
+    if (!x.wrong_branch) {
+      ++right;
+      r2_right += x.r_err_deg * x.r_err_deg;
+    }
   }
   const double n = static_cast<double>(t.size());
-  if (t.empty()) return s;
+  if (t.empty() || !(cell.crb_t_var > 0)) return s;
   s.t_med = quantile(t, 0.5);
   s.t_p95 = quantile(t, 0.95);
   s.r_med = quantile(r, 0.5);
@@ -243,8 +252,14 @@ Stats stats(const Cell& cell, Method m) {
   s.r_rms_deg = std::sqrt(r2 / n);
   s.t_ratio = s.t_rms_m / std::sqrt(cell.crb_t_var);
   s.r_ratio = deg2rad(s.r_rms_deg) / std::sqrt(cell.crb_r_var);
-  if (m != kCrb) s.wrong = wrong / n;
-  if (m == kRefined) s.ambiguous = ambiguous / n;
+  if (m != kCrb) {
+    s.wrong = wrong / n;
+    if (right > 0) s.r_ratio_right = deg2rad(std::sqrt(r2_right / right)) / std::sqrt(cell.crb_r_var);
+  }
+  if (m == kRefined) {
+    s.ambiguous = ambiguous / n;
+    s.wrong_unflagged = wrong_unflagged / n;
+  }
   return s;
 }
 
@@ -269,15 +284,17 @@ std::string csv(const std::vector<Cell>& cells) {
   std::ostringstream o;
   o << "sigma_px,distance_m,yaw_deg,method,trials,failures,t_err_median_pct,t_err_p95_pct,r_err_median_deg,"
        "r_err_p95_deg,t_rms_m,r_rms_deg,crb_t_rms_m,crb_r_rms_deg,t_rms_over_crb,r_rms_over_crb,"
-       "wrong_branch_rate,ambiguous_rate\n";
+       "wrong_branch_rate,ambiguous_rate,wrong_unflagged_rate,r_rms_over_crb_right_branch\n";
   for (const Cell& c : cells) {
     for (int m = 0; m < kMethods; ++m) {
       const Stats s = stats(c, static_cast<Method>(m));
+      // A cell whose landmark does not fit in the image has trials = 0 and empty statistics.
       o << c.sigma << "," << c.distance << "," << c.yaw << "," << kMethodNames[static_cast<std::size_t>(m)] << ","
         << s.trials << "," << s.failures << "," << num(s.t_med) << "," << num(s.t_p95) << "," << num(s.r_med) << ","
         << num(s.r_p95) << "," << num(s.t_rms_m) << "," << num(s.r_rms_deg) << "," << num(std::sqrt(c.crb_t_var))
         << "," << num(rad2deg(std::sqrt(c.crb_r_var))) << "," << num(s.t_ratio) << "," << num(s.r_ratio) << ","
-        << num(s.wrong) << "," << num(s.ambiguous) << "\n";
+        << num(s.wrong) << "," << num(s.ambiguous) << "," << num(s.wrong_unflagged) << "," << num(s.r_ratio_right)
+        << "\n";
     }
   }
   return o.str();
@@ -285,8 +302,8 @@ std::string csv(const std::vector<Cell>& cells) {
 
 // The target checks of the brief.
 struct Checks {
-  int crb_cells = 0, crb_pass = 0, branch_cells = 0, branch_pass = 0;
-  std::vector<std::string> crb_fail, branch_fail;
+  int crb_cells = 0, crb_pass = 0, crb_pass_right = 0, branch_cells = 0, branch_pass = 0, unflagged_pass = 0;
+  std::vector<std::string> crb_fail, branch_fail, unflagged_fail;
 };
 
 Checks checks(const std::vector<Cell>& cells) {
@@ -294,20 +311,29 @@ Checks checks(const std::vector<Cell>& cells) {
   for (const Cell& c : cells) {
     const Stats s = stats(c, kRefined);
     const std::string where = fixed(c.distance, 1) + " m / " + fixed(c.yaw, 0) + " deg";
+    if (!c.fits) continue;
     if (c.sigma == 0.3 && c.distance >= 0.5 && c.distance <= 4.0 && c.yaw <= 60) {
       ++k.crb_cells;
       if (s.t_ratio <= 1.1 && s.r_ratio <= 1.1) {
         ++k.crb_pass;
       } else {
-        k.crb_fail.push_back(where + " (t " + fixed(s.t_ratio, 2) + "x, r " + fixed(s.r_ratio, 2) + "x)");
+        k.crb_fail.push_back(where + " (t " + fixed(s.t_ratio, 2) + "x, r " + fixed(s.r_ratio, 2) +
+                             "x, r on the right branch " + fixed(s.r_ratio_right, 2) + "x)");
       }
+      if (s.t_ratio <= 1.1 && s.r_ratio_right <= 1.1) ++k.crb_pass_right;
     }
     if (c.yaw >= 15) {
       ++k.branch_cells;
+      const std::string tag = "sigma " + fixed(c.sigma, 1) + ": " + where;
       if (s.wrong <= 0.005) {
         ++k.branch_pass;
       } else {
-        k.branch_fail.push_back("sigma " + fixed(c.sigma, 1) + ": " + where + " (" + pct(s.wrong) + "%)");
+        k.branch_fail.push_back(tag + " (" + pct(s.wrong) + "%)");
+      }
+      if (s.wrong_unflagged <= 0.005) {
+        ++k.unflagged_pass;
+      } else {
+        k.unflagged_fail.push_back(tag + " (" + pct(s.wrong_unflagged) + "%)");
       }
     }
   }
@@ -331,21 +357,34 @@ std::string markdown(const std::vector<Cell>& cells, const Checks& k, const std:
     << "Per method: translation error in % of the distance (median / 95th percentile), rotation error in deg "
        "(median / p95), RMS / CRB = RMS error over sqrt(trace) of the Cramer-Rao bound's translation or rotation "
        "block (mean over the cell's trials), wrong = chosen pose nearer in rotation to the truth's planar mirror "
-       "than to the truth (%), amb = `ambiguous` raised (%). `crb` = draws from N(0, CRB), one per trial.\n\n";
+       "than to the truth (%), amb = `ambiguous` raised (%), wrong & not amb = wrong branch while `ambiguous` "
+       "was not raised (%). `crb` = draws from N(0, CRB), one per trial.\n\n";
   o << "## Target checks\n\n"
     << "- Refined within 1.1x the CRB (RMS vs sqrt(trace), translation and rotation, per cell) at sigma 0.3 px, "
        "Z 0.5-4 m, yaw 0-60 deg: "
     << k.crb_pass << " of " << k.crb_cells << " cells."
     << (k.crb_fail.empty() ? "" : " Not met: " + join(k.crb_fail, "; ") + ".") << "\n"
+    << "- The same with the rotation RMS over the right-branch trials only (diagnostic: what is left once "
+       "the branch is right): "
+    << k.crb_pass_right << " of " << k.crb_cells << " cells.\n"
     << "- Refined wrong branch <= 0.5% at yaw >= 15 deg: " << k.branch_pass << " of " << k.branch_cells
-    << " cells." << (k.branch_fail.empty() ? "" : " Not met: " + join(k.branch_fail, "; ") + ".") << "\n\n";
+    << " cells." << (k.branch_fail.empty() ? "" : " Not met: " + join(k.branch_fail, "; ") + ".") << "\n"
+    << "- Wrong branch without `ambiguous` raised <= 0.5% at yaw >= 15 deg: " << k.unflagged_pass << " of "
+    << k.branch_cells << " cells."
+    << (k.unflagged_fail.empty() ? "" : " Not met: " + join(k.unflagged_fail, "; ") + ".") << "\n\n";
   for (double sigma : kSigmas) {
     o << "## sigma = " << sigma << " px\n\n"
       << "| Z m | yaw | closed form t% | closed form r deg | refined t% | refined r deg | refined RMS/CRB t, r | "
-         "IPPE_SQUARE t% | IPPE_SQUARE r deg | CRB t% | CRB r deg | wrong % closed / refined / IPPE | amb % |\n"
-      << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+         "IPPE_SQUARE t% | IPPE_SQUARE r deg | CRB t% | CRB r deg | wrong % closed / refined / IPPE | amb % | "
+         "wrong & not amb % |\n"
+      << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const Cell& c : cells) {
       if (c.sigma != sigma) continue;
+      if (!c.fits) {
+        o << "| " << fixed(c.distance, 1) << " | " << fixed(c.yaw, 0)
+          << " | the landmark does not fit in 640x480 | | | | | | | | | | | |\n";
+        continue;
+      }
       const Stats cf = stats(c, kClosedForm), rf = stats(c, kRefined), ip = stats(c, kOpenCvIppe),
                   cr = stats(c, kCrb);
       auto pair = [](double a, double b, int d) { return fixed(a, d) + " / " + fixed(b, d); };
@@ -354,7 +393,7 @@ std::string markdown(const std::vector<Cell>& cells, const Checks& k, const std:
         << " | " << fixed(rf.t_ratio, 2) << ", " << fixed(rf.r_ratio, 2) << " | " << pair(ip.t_med, ip.t_p95, 3)
         << " | " << pair(ip.r_med, ip.r_p95, 2) << " | " << pair(cr.t_med, cr.t_p95, 3) << " | "
         << pair(cr.r_med, cr.r_p95, 2) << " | " << pct(cf.wrong) << " / " << pct(rf.wrong) << " / " << pct(ip.wrong)
-        << " | " << pct(rf.ambiguous) << " |\n";
+        << " | " << pct(rf.ambiguous) << " | " << pct(rf.wrong_unflagged) << " |\n";
     }
     o << "\n";
   }
@@ -385,7 +424,7 @@ void write_plot(const fs::path& dir, const std::vector<Cell>& cells) {
     for (Method m : methods) {
       data << "# " << kMethodNames[static_cast<std::size_t>(m)] << " yaw " << yaws[yi] << "\n";
       for (const Cell& c : cells) {
-        if (c.sigma != 0.3 || c.yaw != yaws[yi]) continue;
+        if (c.sigma != 0.3 || c.yaw != yaws[yi] || !c.fits) continue;
         const Stats s = stats(c, m);
         data << c.distance << " " << num(s.t_med, 6) << " " << num(s.r_med, 6) << "\n";
       }
@@ -406,7 +445,7 @@ void write_plot(const fs::path& dir, const std::vector<Cell>& cells) {
     std::ostringstream s;
     s << "# Median pose errors against distance, sigma 0.3 px (written by qrlandmark eval pose)\n"
       << "DATA = " << gnuplot_quote(data_path.string()) << "\n"
-      << "set terminal pngcairo size 1400,560 font 'Sans,10'\n"
+      << "set terminal pngcairo noenhanced size 1400,560 font 'Sans,10'\n"
       << "set output " << gnuplot_quote(out.string()) << "\n"
       << "set multiplot layout 1,2 title 'Pose from the 4 frame corners, sigma 0.3 px (median over trials)'\n"
       << "set logscale y\nset grid\nset key top left font ',8'\nset xlabel 'distance (m)'\n"
@@ -469,6 +508,8 @@ void run(const Flags& f) {
             << "refined within 1.1x CRB (sigma 0.3, Z 0.5-4 m, yaw 0-60): " << k.crb_pass << "/" << k.crb_cells
             << " cells\n"
             << "refined wrong branch <= 0.5% (yaw >= 15): " << k.branch_pass << "/" << k.branch_cells << " cells\n"
+            << "wrong branch with `ambiguous` not raised <= 0.5% (yaw >= 15): " << k.unflagged_pass << "/"
+            << k.branch_cells << " cells\n"
             << "wrote " << (dir / "pose.csv").string() << " " << (dir / "pose.md").string()
             << (f.no_plot ? "" : " " + (dir / "pose.png").string()) << "\n";
 }

@@ -52,7 +52,7 @@ void add_output_flags(CLI::App* cmd, OutputFlags& f) {
   cmd->add_option("-o,--output", f.output, "Output file; the format follows the extension: .pdf, .svg, .png")
       ->required();
   f.dpi_opt =
-      cmd->add_option("--dpi", f.dpi, "PNG resolution in dots per inch (10..4800)")->capture_default_str();
+      cmd->add_option("--dpi", f.dpi, "PNG resolution in dots per inch (10..2400)")->capture_default_str();
   f.paper_opt = cmd->add_option("--paper", f.paper, "PDF paper: A3, A4, A5, Letter or WxH in mm")
                     ->capture_default_str();
   f.landscape_opt = cmd->add_flag("--landscape", f.landscape, "PDF in landscape orientation");

@@ -40,7 +40,8 @@ double parse_angle(const std::string& text, const std::string& what) {
   const char* end = number.data() + number.size();
   auto [ptr, ec] = std::from_chars(number.data(), end, v);
   if (number.empty() || ec != std::errc() || ptr != end || !std::isfinite(v)) {
-    throw qrl::UsageError(what + ": '" + text + "' is not an angle (radians, or degrees with a 'deg' suffix: 20deg)");
+    throw qrl::UsageError(what + ": '" + text +
+                          "' is not an angle (radians, or degrees with a 'deg' suffix: 20deg)");
   }
   return degrees ? qrl::deg2rad(v) : v;
 }
@@ -53,7 +54,8 @@ mp::FloorPose parse_floor_pose(const std::string& text, const std::string& what)
   if (parts.size() != 3 || text.back() == ',') {
     throw qrl::UsageError(what + ": '" + text + "' is not X,Y,YAW (metres, metres, radians or e.g. 90deg)");
   }
-  return {parse_number(parts[0], what + " x"), parse_number(parts[1], what + " y"), parse_angle(parts[2], what + " yaw")};
+  return {parse_number(parts[0], what + " x"), parse_number(parts[1], what + " y"),
+          parse_angle(parts[2], what + " yaw")};
 }
 
 // ---------------------------------------------------------------- map grid
@@ -88,7 +90,8 @@ void run_grid(const GridFlags& f) {
   const auto parsed = pl::parse(text);
   if (!parsed) throw qrl::Error(where + ": malformed payload: " + parsed.error.to_string());
   const auto* room = std::get_if<pl::NavigationLandmark>(&*parsed.value);
-  if (!room) throw qrl::Error(where + ": an object landmark payload; `map grid` needs a navigation landmark (xy:...)");
+  if (!room)
+    throw qrl::Error(where + ": an object landmark payload; `map grid` needs a navigation landmark (xy:...)");
 
   const mp::GridResult result = mp::build_grid(*room, f.grid);
   for (const auto& w : result.warnings) qrl::cli::warn(w);
@@ -98,16 +101,17 @@ void run_grid(const GridFlags& f) {
 
   const auto& g = result.grid;
   const auto n = g.counts();
-  std::cout << "grid " << g.width << "x" << g.height << " cells of " << g.resolution << " m, origin (" << g.origin.x()
-            << ", " << g.origin.y() << "): " << n.free << " free, " << n.occupied << " occupied, " << n.unknown
-            << " unknown\n";
+  std::cout << "grid " << g.width << "x" << g.height << " cells of " << g.resolution << " m, origin ("
+            << g.origin.x() << ", " << g.origin.y() << "): " << n.free << " free, " << n.occupied
+            << " occupied, " << n.unknown << " unknown\n";
   if (result.map_T_landmark) {
     const mp::FloorPose p = mp::project_to_floor(*result.map_T_landmark);
     const Eigen::Vector3d z = result.map_T_landmark->linear().col(2);
     std::cout << "landmark at (" << p.x << ", " << p.y << ", " << result.map_T_landmark->translation().z()
               << ") m facing " << qrl::rad2deg(std::atan2(z.y(), z.x())) << " deg\n";
   }
-  std::cout << "wrote " << files.yaml.string() << ", " << files.pgm.string() << ", " << files.png.string() << "\n";
+  std::cout << "wrote " << files.yaml.string() << ", " << files.pgm.string() << ", " << files.png.string()
+            << "\n";
 }
 
 // ---------------------------------------------------------------- map build
@@ -167,8 +171,9 @@ void run_query(const QueryFlags& f, bool id_given) {
   if (matches.empty()) {
     std::string names;
     for (const auto& e : map.objects()) names += (names.empty() ? "" : ", ") + e.object.name;
-    throw qrl::Error("no object named '" + f.name + "'" + (id_given ? " with id " + std::to_string(f.id) : "") +
-                     " in " + f.map + " (objects: " + (names.empty() ? "none" : names) + ")");
+    throw qrl::Error("no object named '" + f.name + "'" +
+                     (id_given ? " with id " + std::to_string(f.id) : "") + " in " + f.map +
+                     " (objects: " + (names.empty() ? "none" : names) + ")");
   }
   if (matches.size() > 1 && !f.all) {
     std::string ids;
@@ -192,14 +197,18 @@ const qrl::cli::Registrar registrar(60, [](CLI::App& root) {
   auto gf = std::make_shared<GridFlags>();
   CLI::App* grid = map.add_subcommand(
       "grid", "Occupancy grid of a navigation landmark: ROS map_server YAML + PGM and a PNG preview");
-  grid->add_option("payload", gf->input, "Navigation payload text (xy:...) or a file holding one")->required();
-  grid->add_option("-o,--output", gf->output, "Output stem: writes STEM.yaml, STEM.pgm, STEM.png")->required();
+  grid->add_option("payload", gf->input, "Navigation payload text (xy:...) or a file holding one")
+      ->required();
+  grid->add_option("-o,--output", gf->output, "Output stem: writes STEM.yaml, STEM.pgm, STEM.png")
+      ->required();
   grid->add_option("--resolution", gf->grid.resolution, "Cell side in metres")->capture_default_str();
   grid->add_option("--wall-thickness", gf->grid.wall_thickness,
                    "Wall thickness in metres, centred on each wall segment (>= the resolution)")
       ->capture_default_str();
-  grid->add_option("--border", gf->grid.border_cells, "Unknown cells added around the map")->capture_default_str();
-  grid->add_option("--robot", gf->robot, "Robot pose X,Y,YAW to draw in the preview (m, m, rad or e.g. 90deg)");
+  grid->add_option("--border", gf->grid.border_cells, "Unknown cells added around the map")
+      ->capture_default_str();
+  grid->add_option("--robot", gf->robot,
+                   "Robot pose X,Y,YAW to draw in the preview (m, m, rad or e.g. 90deg)");
   grid->add_option("--preview-scale", gf->pixels_per_cell, "Preview pixels per cell (0 = automatic)")
       ->capture_default_str();
   grid->callback([gf] { run_grid(*gf); });
@@ -210,20 +219,25 @@ const qrl::cli::Registrar registrar(60, [](CLI::App& root) {
   build->add_option("inputs", bf->inputs, "Reading files (format in docs/maps.md)")->required();
   build->add_option("-o,--output", bf->output, "Semantic map JSON to write")->required();
   build->add_flag("--update", bf->update, "Merge into the existing output file instead of starting empty");
-  build->add_option("--approach-distance", bf->approach_distance,
-                    "Distance (m) of the approach pose in front of each landmark")
+  build
+      ->add_option("--approach-distance", bf->approach_distance,
+                   "Distance (m) of the approach pose in front of each landmark")
       ->capture_default_str();
-  build->add_option("--position-tolerance", bf->position_tolerance,
-                    "A reading further (m) from the stored landmark pose is a conflict")
+  build
+      ->add_option("--position-tolerance", bf->position_tolerance,
+                   "A reading further (m) from the stored landmark pose is a conflict")
       ->capture_default_str();
-  build->add_option("--angle-tolerance", bf->angle_tolerance,
-                    "Likewise for the orientation (rad, or degrees with a 'deg' suffix)")
+  build
+      ->add_option("--angle-tolerance", bf->angle_tolerance,
+                   "Likewise for the orientation (rad, or degrees with a 'deg' suffix)")
       ->capture_default_str();
   build->callback([bf] { run_build(*bf); });
 
   auto qf = std::make_shared<QueryFlags>();
-  CLI::App* query = map.add_subcommand("query", "Print an object's entry (room, size, pose, approach pose) as JSON");
-  query->add_option("name", qf->name, "Object name (the full name or its 8-character payload form)")->required();
+  CLI::App* query =
+      map.add_subcommand("query", "Print an object's entry (room, size, pose, approach pose) as JSON");
+  query->add_option("name", qf->name, "Object name (the full name or its 8-character payload form)")
+      ->required();
   query->add_option("--map", qf->map, "Semantic map JSON")->required();
   auto* id_opt = query->add_option("--id", qf->id, "Only the object with this id");
   query->add_flag("--all", qf->all, "Print every match as a JSON array");

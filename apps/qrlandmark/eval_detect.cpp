@@ -4,9 +4,10 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
+#include <ctime>
 #include <limits>
+#include <opencv2/imgcodecs.hpp>
 #include <span>
 
 #include "eval_detect.hpp"
@@ -22,8 +23,18 @@
 namespace qrl::evaldetect {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+// Times are the CPU time of the calling thread (every method runs single-threaded in it): unlike
+// wall time, it does not grow when the machine is shared.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+struct Clock {
+  using time_point = double;
+  static double now() { return thread_cpu_ms(); }
+};
+double ms_since(double t0) { return thread_cpu_ms() - t0; }
 
 std::uint64_t mix(std::uint64_t z) {
   z += 0x9e3779b97f4a7c15ull;
@@ -223,6 +234,12 @@ bool zxing_reads(const cv::Mat& gray, const std::string& text) {
   if (!res.isValid()) return false;
   const auto& b = res.bytes();
   return std::string(b.begin(), b.end()) == text;
+}
+
+void save_png(const std::filesystem::path& path, const cv::Mat& image) {
+  std::vector<std::uint8_t> bytes;
+  if (!cv::imencode(".png", image, bytes)) throw Error(path.string() + ": PNG encoding failed");
+  write_file_atomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 imaging::RenderOptions render_options(double blur, double noise, bool clutter, std::uint64_t seed) {
@@ -426,6 +443,14 @@ ImageRecord Evaluator::evaluate(const Plan& plan, int cell_index, int image) {
   r.ours_on_tag = static_cast<int>(detect::detect(tag_image, cam, impl_->options).landmarks.size());
   r.apriltag_on_landmark = static_cast<int>(impl_->d2.detect(rendered.image).size());
 #endif
+  if (image < plan.save_images) {
+    const std::string stem = "cell" + std::to_string(cell_index) + "_" + s.name + "_d" + std::to_string(cell.distance_m).substr(0, 5) +
+                             "_img" + std::to_string(image);
+    save_png(plan.save_dir / (stem + "_landmark.png"), rendered.image);
+#ifdef QRL_HAVE_APRILTAG
+    save_png(plan.save_dir / (stem + "_tag.png"), tag_image);
+#endif
+  }
   return r;
 }
 

@@ -41,6 +41,9 @@ struct Plan {
   int images_per_cell = 20;
   int false_positive_images = 1000;
   std::uint64_t seed = 1;
+  // Debugging: the first `save_images` images of every cell (landmark and tag) as PNG in save_dir.
+  int save_images = 0;
+  std::filesystem::path save_dir;
 };
 
 // The full plan, or the --quick subset (a few distances and series).

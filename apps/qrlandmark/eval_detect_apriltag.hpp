@@ -31,8 +31,10 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <vector>
 
@@ -55,15 +57,24 @@ class TagPattern {
  public:
   enum Ink : std::int8_t { kOutside = -1, kBlack = 0, kWhite = 1 };
 
-  TagPattern(apriltag_family_t* family, int id, double black_side_m) {
+  TagPattern(const apriltag_family_t* family, int id, double black_side_m) {
     if (id < 0 || id >= static_cast<int>(family->ncodes)) throw Error("TagPattern: tag id out of range");
-    image_u8_t* im = apriltag_to_image(family, id);
-    cells_ = im->width;
-    white_.resize(static_cast<std::size_t>(cells_) * cells_);
-    for (int r = 0; r < cells_; ++r) {
-      for (int c = 0; c < cells_; ++c) white_[static_cast<std::size_t>(r) * cells_ + c] = im->buf[r * im->stride + c] > 127;
+    if (family->reversed_border) throw Error("TagPattern: families with a reversed border are not supported");
+    // The cells as apriltag_to_image draws them (not called: the image_u8_destroy it needs is not
+    // exported by Debian's libapriltag, see free_matd): a white outer ring, a black ring inside it,
+    // the code's bits (MSB first, 1 = white) at bit_x/bit_y counted from the black border's corner.
+    cells_ = family->total_width;
+    white_.assign(static_cast<std::size_t>(cells_) * cells_, 0);
+    for (int i = 0; i < cells_; ++i) {
+      for (int k : {0, cells_ - 1}) white_[static_cast<std::size_t>(k) * cells_ + i] = white_[static_cast<std::size_t>(i) * cells_ + k] = 1;
     }
-    image_u8_destroy(im);
+    const int border = (family->total_width - family->width_at_border) / 2;
+    const std::uint64_t code = family->codes[id];
+    for (std::uint32_t i = 0; i < family->nbits; ++i) {
+      if (code & (std::uint64_t{1} << (family->nbits - i - 1))) {
+        white_[static_cast<std::size_t>(family->bit_y[i] + border) * cells_ + family->bit_x[i] + border] = 1;
+      }
+    }
     cell_ = black_side_m / family->width_at_border;
     half_ = 0.5 * cell_ * cells_;
     side_ = black_side_m;
@@ -99,6 +110,11 @@ class TagPattern {
 };
 
 namespace tag_detail {
+// Debian's libapriltag exports only apriltag_* and tag* symbols (README.Debian), so matd_destroy is
+// not linkable; in libapriltag 3.3 a matd_t is one calloc'd block (matd_create) and matd_destroy a
+// plain free().
+inline void free_matd(matd_t* m) { std::free(m); }
+
 inline std::uint64_t mix64(std::uint64_t z) {
   z += 0x9e3779b97f4a7c15ull;
   z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
@@ -272,8 +288,8 @@ class AprilTagDetector {
           a_T_o.linear() = o_R_apriltag().transpose();
           if (std::isfinite(cam_T_a.translation().sum()) && std::isfinite(r.sum())) d.cam_T_landmark = cam_T_a * a_T_o;
         }
-        if (pose.R) matd_destroy(pose.R);
-        if (pose.t) matd_destroy(pose.t);
+        tag_detail::free_matd(pose.R);
+        tag_detail::free_matd(pose.t);
       }
       out.push_back(d);
     }

@@ -116,10 +116,12 @@ Range range90(const std::vector<double>& d, const std::vector<double>& rates) {
   return r;
 }
 
+// "12.6", ">=20" (still 90% at the last distance), "12.6 [0.6]" (90% only from 0.6 m: the nearest
+// sampled distance with >= 90% when it is not the first), "-" (never 90%).
 std::string range_text(const Range& r) {
   if (!std::isfinite(r.far)) return "-";
-  const auto num = [](double v) { return v < 1 ? fixed(v, 2) : v < 10 ? fixed(v, 1) : fixed(v, 0); };
-  return (r.near_open ? "<=" : "") + num(r.near) + "-" + (r.far_open ? ">=" : "") + num(r.far);
+  const auto num = [](double v) { return v < 1 ? fixed(v, 2) : fixed(v, 1); };
+  return (r.far_open ? ">=" : "") + num(r.far) + (r.near_open ? "" : " [" + num(r.near) + "]");
 }
 
 std::string ratio_text(const Range& a, const Range& b) {
@@ -285,8 +287,8 @@ Report write_report(const std::filesystem::path& dir, const Plan& plan, const st
       "atag_d1_corner_rms_p95_px,poses,t_err_med_pct,r_err_med_deg,atag_d2_poses,atag_d2_t_err_med_pct,"
       "atag_d2_r_err_med_deg,atag_d1_poses,atag_d1_t_err_med_pct,atag_d1_r_err_med_deg,branch_decidable,"
       "wrong_branch_rate,flagged_rate,wrong_unflagged_rate,atag_d1_wrong_branch_rate,ours_extra_detections,"
-      "atag_wrong_id_detections,ours_on_tag_images,atag_d2_on_landmark_images,ours_ms_med,zxing_ms_med,atag_d2_ms_med,"
-      "atag_d1_ms_med\n";
+      "atag_wrong_id_detections,ours_on_tag_images,atag_d2_on_landmark_images,ours_cpu_ms_med,zxing_cpu_ms_med,"
+      "atag_d2_cpu_ms_med,atag_d1_cpu_ms_med\n";
   for (std::size_t c = 0; c < plan.cells.size(); ++c) {
     const Cell& cell = plan.cells[c];
     const Series& se = plan.series[static_cast<std::size_t>(cell.series)];
@@ -309,10 +311,10 @@ Report write_report(const std::filesystem::path& dir, const Plan& plan, const st
       "cell,series,distance_m,yaw_deg,blur_px,noise_sigma,background,image,seed,pitch_deg,roll_deg,offset_u_px,"
       "offset_v_px,ring_in_view,frame_in_view,payload_kind,payload_bytes,qr_version,ring_radius_px,frame_side_px,stage,"
       "ring_found,ring_center_err_px,frame_ok,corner_rms_px,corner_max_px,decoded,pose,t_err_pct,r_err_deg,"
-      "branch_decidable,wrong_branch,flagged,extra_detections,ms,zxing_ok,zxing_ms,tag_id,atag_d2_ok,atag_d2_found,"
-      "atag_d2_corner_rms_px,atag_d2_t_err_pct,atag_d2_r_err_deg,atag_d2_wrong_branch,atag_d2_wrong_id,atag_d2_ms,"
+      "branch_decidable,wrong_branch,flagged,extra_detections,cpu_ms,zxing_ok,zxing_cpu_ms,tag_id,atag_d2_ok,atag_d2_found,"
+      "atag_d2_corner_rms_px,atag_d2_t_err_pct,atag_d2_r_err_deg,atag_d2_wrong_branch,atag_d2_wrong_id,atag_d2_cpu_ms,"
       "atag_d1_ok,atag_d1_found,atag_d1_corner_rms_px,atag_d1_t_err_pct,atag_d1_r_err_deg,atag_d1_wrong_branch,"
-      "atag_d1_wrong_id,atag_d1_ms,ours_on_tag_image,atag_d2_on_landmark_image\n";
+      "atag_d1_wrong_id,atag_d1_cpu_ms,ours_on_tag_image,atag_d2_on_landmark_image\n";
   for (std::size_t c = 0; c < cells.size(); ++c) {
     const Cell& cell = plan.cells[c];
     const Series& se = plan.series[static_cast<std::size_t>(cell.series)];
@@ -338,7 +340,7 @@ Report write_report(const std::filesystem::path& dir, const Plan& plan, const st
 
   // false_positives.csv
   std::string fp = "image,clutter_seed,blur_px,noise_sigma,ours_detections,ours_highest_stage,atag_d2_detections,"
-                   "atag_d1_detections,ours_ms,atag_d2_ms,atag_d1_ms\n";
+                   "atag_d1_detections,ours_cpu_ms,atag_d2_cpu_ms,atag_d1_cpu_ms\n";
   int fp_ours = 0, fp_d2 = 0, fp_d1 = 0;
   for (const FalsePositiveRecord& f : false_positives) {
     fp += Row()(f.image)(f.clutter_seed)(f.blur_px)(f.noise_sigma)(f.ours)(f.ours_stage)(f.apriltag_d2)(f.apriltag_d1)(
@@ -354,9 +356,9 @@ Report write_report(const std::filesystem::path& dir, const Plan& plan, const st
   int total_images = 0;
   for (const auto& c : cells) total_images += static_cast<int>(c.size());
   md << "### Largest distance (m) with >= 90% success\n\n";
-  md << "Each entry is `near-far`: the nearest sampled distance with >= 90% and the far 90% crossing (interpolated "
-        "in log distance after the last sampled distance with >= 90%); `-` never 90%; `>=` still 90% at the last "
-        "distance. "
+  md << "Each entry is the far 90% crossing (interpolated in log distance after the last sampled distance with >= "
+        "90%); `>=`: still 90% at the last distance; `[x]`: 90% only from x m (the nearest sampled distance with >= "
+        "90%, when it is not the first); `-`: never 90%. Ratios: of the far ends (`+`: ours a lower bound). "
      << plan.images_per_cell << " images per cell, " << total_images << " landmark images, " << plan.distances.size()
      << " distances from " << plan.distances.front() << " to " << plan.distances.back() << " m.\n\n";
   md << "| group | yaw | blur | noise | bg | rings | frame | decoded | AprilTag d1 | AprilTag d2 | zxing | rings/d1 | "
@@ -454,6 +456,17 @@ Report write_report(const std::filesystem::path& dir, const Plan& plan, const st
     md << ". Also: our detections in the " << total_images << " tag images " << on_tag
        << ", AprilTag d2's in the landmark images " << on_lm << ", our extra detections in landmark images " << extra
        << ", AprilTag wrong-id detections in tag images " << wrong_id << "\n";
+  }
+  {
+    std::vector<double> ours, zx, d2, d1;
+    for (const auto& c : cells) {
+      for (const ImageRecord& r : c) ours.push_back(r.ms), zx.push_back(r.zxing_ms), d2.push_back(r.d2.ms), d1.push_back(r.d1.ms);
+    }
+    md << "- CPU time per 640x480 landmark image (median over all images, thread CPU time; bench/detect_bench.cpp is "
+          "the reference): ours "
+       << fixed(median(ours), 2) << " ms, zxing alone " << fixed(median(zx), 2) << " ms";
+    if (apriltag) md << ", AprilTag d2 " << fixed(median(d2), 2) << " ms, d1 " << fixed(median(d1), 2) << " ms";
+    md << "\n";
   }
   md << "\nRun: `" << command_line << "` (" << fixed(wall_seconds, 0) << " s wall, " << threads << " thread"
      << (threads > 1 ? "s" : "") << ").\n";

@@ -15,12 +15,11 @@
 #include <Eigen/Geometry>
 #include <array>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <span>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "qrlandmark/camera.hpp"
 
@@ -29,9 +28,9 @@ namespace qrl::calib {
 // ============================================================================ intrinsics (Zhang)
 
 struct Chessboard {
-  int cols = 7;           // inner corners along a row
-  int rows = 7;           // inner corners along a column
-  double square = 0.0195; // m, side of one square
+  int cols = 7;            // inner corners along a row
+  int rows = 7;            // inner corners along a column
+  double square = 0.0195;  // m, side of one square
   std::string validate() const;
   // The inner corners in the board frame (z = 0), in findChessboardCorners' order (row-major).
   std::vector<Eigen::Vector3d> object_points() const;
@@ -42,15 +41,15 @@ struct IntrinsicsOptions {
   // 11 reproduces the reference of the shared chessboard set (its "11x11 window" is winSize (11, 11)).
   int subpix_win_size = 11;
   int subpix_max_iterations = 30;
-  double subpix_epsilon = 0.001;   // px
-  int min_views = 3;               // fewer usable views are refused
-  int opencv_flags = 0;            // cv::CALIB_* flags for calibrateCamera; 0 = all 5 plumb_bob terms
+  double subpix_epsilon = 0.001;  // px
+  int min_views = 3;              // fewer usable views are refused
+  int opencv_flags = 0;           // cv::CALIB_* flags for calibrateCamera; 0 = all 5 plumb_bob terms
   std::string camera_name = "camera";
   std::string validate() const;
 };
 
 struct ViewResult {
-  std::string name;                         // the image path (or the caller's label)
+  std::string name;  // the image path (or the caller's label)
   bool board_found = false;
   std::vector<Eigen::Vector2d> corners_px;  // refined inner corners (empty when not found)
   double rms_px = 0.0;                      // reprojection RMS of this view after calibration
@@ -61,10 +60,10 @@ struct IntrinsicsResult {
   std::string failure;  // empty on success, else why (e.g. too few views with a board)
   bool ok() const { return failure.empty(); }
 
-  camera::Camera camera;       // K and plumb_bob distortion, image size, name
-  double rms_px = 0.0;         // calibrateCamera's RMS reprojection error over all corners
-  std::vector<ViewResult> views;                   // one per input, same order
-  std::vector<std::string> views_without_board;    // names of the views where no board was found
+  camera::Camera camera;                         // K and plumb_bob distortion, image size, name
+  double rms_px = 0.0;                           // calibrateCamera's RMS reprojection error over all corners
+  std::vector<ViewResult> views;                 // one per input, same order
+  std::vector<std::string> views_without_board;  // names of the views where no board was found
   int used_views = 0;
   // Standard deviations estimated by calibrateCamera: fx, fy, cx, cy (px), k1, k2, p1, p2, k3.
   std::array<double, 9> intrinsics_std{};
@@ -107,10 +106,10 @@ struct RotatedView {
 
 struct ExtrinsicsInput {
   Eigen::Isometry3d cam_T_target_before = Eigen::Isometry3d::Identity();
-  std::vector<RotatedView> after;  // at least one, each |angle| >= min_angle
+  std::vector<RotatedView> after;                           // at least one, each |angle| >= min_angle
   Eigen::Matrix3d robot_R_target = paper_robot_R_target();  // RR_o at the first pose (set-up)
   std::optional<double> target_height;  // H_o: height of {o}'s origin above the floor (m), required
-  std::optional<double> robot_height;   // H_R: height of the robot's top surface (m); required for kTopSurface
+  std::optional<double> robot_height;  // H_R: height of the robot's top surface (m); required for kTopSurface
   RobotOrigin origin = RobotOrigin::kFloor;
   double min_angle = 0.0174532925199433;  // rad (1 deg): smaller rotations leave x, y undetermined
   // Names the first problem (no rotated view, an angle of 0 or below min_angle, a missing or
@@ -150,11 +149,14 @@ Eigen::Matrix3d rotation_from_rpy(const Eigen::Vector3d& rpy);
 std::string urdf_origin(const Eigen::Isometry3d& parent_T_child);
 
 // The extrinsics file (YAML): parent/child frame names, robot_T_cam (translation, rotation rows,
-// quaternion xyzw, rpy), the URDF line, the convention, and the residuals as a record.
-std::string extrinsics_yaml(const ExtrinsicsResult& result, const ExtrinsicsInput& input);
+// quaternion xyzw, rpy), the URDF line, the convention, and the residuals as a record. With a
+// refinement, its robot_T_cam is the one written and the closed form is kept in the record.
+struct ExtrinsicsRefinement;
+std::string extrinsics_yaml(const ExtrinsicsResult& result, const ExtrinsicsInput& input,
+                            const ExtrinsicsRefinement* refinement = nullptr);
 // Atomic (qrl::write_file_atomic).
 void write_extrinsics(const std::filesystem::path& path, const ExtrinsicsResult& result,
-                      const ExtrinsicsInput& input);
+                      const ExtrinsicsInput& input, const ExtrinsicsRefinement* refinement = nullptr);
 // Reads robot_T_cam back from an extrinsics file (translation + rotation). Throws qrl::Error naming the
 // file, the key and the line for a missing key, a wrong count, or a rotation that is not orthonormal.
 Eigen::Isometry3d read_extrinsics(const std::filesystem::path& path);
@@ -172,7 +174,37 @@ struct TargetPose {
 };
 
 // Undistorts the corners with the camera, then the pose stage's closed form and refinement.
-TargetPose cam_T_target_from_corners(const camera::Camera& camera, const std::array<Eigen::Vector2d, 4>& corners_px,
-                                     double target_side_m, double corner_sigma_px = 0.5);
+TargetPose cam_T_target_from_corners(const camera::Camera& camera,
+                                     const std::array<Eigen::Vector2d, 4>& corners_px, double target_side_m,
+                                     double corner_sigma_px = 0.5);
+
+// ---------------------------------------------------------------------------- refinement (optional)
+
+// One image of the target for the refinement: the robot's rotation since the first image (0 for the
+// first one) and the target's corners P1..P4 (distorted image pixels).
+struct CornerView {
+  double angle = 0.0;
+  std::array<Eigen::Vector2d, 4> corners_px{};
+};
+
+struct ExtrinsicsRefinement {
+  Eigen::Isometry3d robot_T_cam = Eigen::Isometry3d::Identity();
+  Eigen::Vector2d target_xy = Eigen::Vector2d::Zero();  // target origin in {R} at the first pose (m)
+  double initial_rms_px = 0.0;                          // corner reprojection RMS of the closed-form solution
+  double rms_px = 0.0;                                  // after refinement
+  int iterations = 0;
+  bool converged = false;
+};
+
+// Maximum-likelihood refinement after the closed form (a separate step): Levenberg-Marquardt on the
+// corner reprojection error of every view at once, over robot_T_cam (6) and the target's x, y in {R}
+// (2); the target's orientation (RR_o) and height (H_o, or H_o - H_R) stay as the set-up fixes them.
+// The closed form averages single-view poses whose tilt is poorly determined by 4 corners; the joint
+// fit uses all corners through one consistent model. `input` and `initial` are calibrate_extrinsics'
+// input and result (the set-up RR_o, heights and origin; the first view's pose starts the target's
+// x, y). views[0] is the first image (angle 0), then the rotated views.
+ExtrinsicsRefinement refine_extrinsics(const camera::Camera& camera, std::span<const CornerView> views,
+                                       double target_side_m, const ExtrinsicsInput& input,
+                                       const ExtrinsicsResult& initial, int max_iterations = 50);
 
 }  // namespace qrl::calib

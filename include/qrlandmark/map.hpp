@@ -98,7 +98,7 @@ struct GridLabel {
 struct GridResult {
   OccupancyGrid grid;
   std::optional<Eigen::Isometry3d> map_T_landmark;  // from the placement item, if the payload has one
-  std::vector<GridLabel> labels;                    // one per wall, door and object item
+  std::vector<GridLabel> labels;                    // one per door and object item
   std::vector<std::string> warnings;  // e.g. a door on no wall, an object that covers no cell centre
 };
 
@@ -209,12 +209,12 @@ enum class LandmarkKind { Object, Navigation };
 const char* to_string(LandmarkKind kind);  // "object", "navigation"
 
 struct RegistryEntry {
-  int id = 0;                                             // >= 0, unique in a registry
+  int id = 0;  // >= 0, unique in a registry
   LandmarkKind kind = LandmarkKind::Navigation;
-  std::string name;                                       // optional; "" = none
+  std::string name;  // optional; "" = none
   Eigen::Isometry3d map_T_landmark = Eigen::Isometry3d::Identity();
-  std::optional<Matrix6d> covariance;                     // of map_T_landmark (survey uncertainty)
-  int line = 0;                                           // 1-based line in its file; 0 if built in code
+  std::optional<Matrix6d> covariance;  // of map_T_landmark (survey uncertainty)
+  int line = 0;                        // 1-based line in its file; 0 if built in code
 };
 
 struct Registry {
@@ -229,7 +229,7 @@ struct Registry {
 // "SOURCE:LINE:COLUMN: landmarks[2].map_T_landmark.quat: ..." (qrl::Error).
 Registry parse_registry(std::string_view yaml_text, const std::string& source = "registry");
 Registry read_registry(const std::filesystem::path& path);
-std::string to_yaml(const Registry& registry);  // exact round trip of every double
+std::string to_yaml(const Registry& registry);  // shortest exact doubles: xyz and covariance round-trip exactly
 void write_registry(const std::filesystem::path& path, const Registry& registry);
 
 struct Localization {
@@ -258,12 +258,12 @@ struct SemanticEntry {
   std::optional<Eigen::Isometry3d> map_T_landmark;  // fused pose estimate; none until a reading had one
   std::optional<Matrix6d> covariance;               // of the estimate, while every fused reading had one
   int pose_readings = 0;                            // readings fused into the pose
-  std::optional<FloorPose> approach;  // floor pose in front of the landmark, facing it (none: no pose,
-                                      // or the landmark faces too far up or down to have a front)
-  double approach_distance = 0.0;     // m, the distance the approach pose was computed with
-  int times_seen = 0;                 // readings merged (duplicates and conflicting readings excluded)
+  std::optional<FloorPose> approach;         // floor pose in front of the landmark, facing it (none: no pose,
+                                             // or the landmark faces too far up or down to have a front)
+  double approach_distance = 0.0;            // m, the distance the approach pose was computed with
+  int times_seen = 0;                        // readings merged (duplicates and conflicting readings excluded)
   double first_seen = 0.0, last_seen = 0.0;  // s, Unix time
-  std::vector<double> stamps;         // the stamps of the stamped readings merged, ascending
+  std::vector<double> stamps;                // the stamps of the stamped readings merged, ascending
 
   Eigen::Vector3d size_m() const;  // (length, width, height) in metres
 };

@@ -149,6 +149,7 @@ struct PngGrid {
   double pitch = 0;
   int centre() const { return (size - 1) / 2; }
 };
+// Throws qrl::UsageError for dpi outside [10, 2400].
 PngGrid png_grid(const Geometry& geometry, double dpi);
 
 // Generator outputs. Each is written atomically (temporary file, then rename); a failed write
@@ -167,7 +168,7 @@ void write_svg(const Pattern& pattern, const std::filesystem::path& path);
 // PNG at `dpi` on the grid png_grid(geometry, dpi): the centre pixel is the landmark origin, the image
 // spans the paper disc, beyond it transparent (white, alpha 0). Grey + alpha when the ring colour is
 // grey, else RGBA; pHYs records the resolution; rendered in strips, so memory stays small at any DPI.
-// Throws qrl::UsageError for dpi outside [10, 4800].
+// Throws qrl::UsageError for dpi outside [10, 2400].
 void write_png(const Pattern& pattern, const std::filesystem::path& path, double dpi = 600.0);
 
 }  // namespace qrl::marker

@@ -84,6 +84,10 @@ enum class Normalisation {
 
 struct HomographyOptions {
   Normalisation normalisation = Normalisation::None;
+  // Fill singular_values, condition and null_residual (needs A's full SVD). When false, 4 points take
+  // the same null vector from a QR of A's independent rows (exact: A has rank 8), which is ~10x faster;
+  // estimate() does so since it does not return them.
+  bool report_conditioning = true;
   std::string validate() const;  // empty when valid
 };
 
@@ -94,6 +98,7 @@ struct HomographyPose {
   Eigen::Isometry3d cam_T_landmark = Eigen::Isometry3d::Identity();  // R re-orthogonalised, t = c / alpha
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();  // H = H' / alpha = [r1 r2 t] before re-orthogonalisation (12)
   double alpha = 0;                            // (||a|| + ||b||) / 2 of the unit-norm H' (11), sign by (13)
+  // Only with report_conditioning (else 0):
   Eigen::Matrix<double, 9, 1> singular_values = Eigen::Matrix<double, 9, 1>::Zero();  // of A, descending
   double condition = 0;      // s1 / s8 of A: how well conditioned the null-space problem is
   double null_residual = 0;  // s9 / s8 of A: 0 for exact points, towards 1 when h' is ill-determined

@@ -107,7 +107,7 @@ Eigen::Matrix3d mobile_base_jacobian(const Eigen::Vector3d& q);
 // A planar pose: position (m) and yaw (rad) of a body frame in a parent frame (z up).
 struct Pose2 {
   double x = 0.0, y = 0.0, yaw = 0.0;
-  Eigen::Isometry3d to_isometry() const;  // the 3-D pose, z = 0
+  Eigen::Isometry3d to_isometry() const;                   // the 3-D pose, z = 0
   static Pose2 from_isometry(const Eigen::Isometry3d& T);  // projects onto the plane (yaw from x axis)
 };
 
@@ -159,12 +159,12 @@ struct WheelSpeeds {
 };
 
 struct DriveLimits {
-  double max_speed = 0.7;              // m/s, |v|
-  double max_yaw_rate = 2.0;           // rad/s, |omega|
-  double max_accel = 0.5;              // m/s^2, |dv/dt|
-  double max_yaw_accel = 2.0;          // rad/s^2, |domega/dt|
-  double max_wheel_speed = 8.0;        // rad/s, |each wheel|
-  std::string validate() const;        // names the first non-positive or non-finite limit
+  double max_speed = 0.7;        // m/s, |v|
+  double max_yaw_rate = 2.0;     // rad/s, |omega|
+  double max_accel = 0.5;        // m/s^2, |dv/dt|
+  double max_yaw_accel = 2.0;    // rad/s^2, |domega/dt|
+  double max_wheel_speed = 8.0;  // rad/s, |each wheel|
+  std::string validate() const;  // names the first non-positive or non-finite limit
 };
 
 // Defaults: a Pioneer-3-DX-class base like the paper's Leader 1-DX (195 mm wheels); measure yours.
@@ -230,8 +230,8 @@ class DiffDriveSimulator {
   // Convenience: the wheel speeds of `twist` (no limits applied).
   void step(const Twist2& twist, double dt);
 
-  const Pose2& odom_T_base() const { return odom_T_base_; }      // what wheel odometry believes
-  const Pose2& odom_T_base_true() const { return true_pose_; }   // where the robot really is
+  const Pose2& odom_T_base() const { return odom_T_base_; }     // what wheel odometry believes
+  const Pose2& odom_T_base_true() const { return true_pose_; }  // where the robot really is
 
  private:
   DiffDrive drive_;

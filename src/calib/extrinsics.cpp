@@ -11,7 +11,6 @@
 namespace qrl::calib {
 namespace {
 
-Eigen::Matrix3d rot_y(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix(); }
 Eigen::Matrix3d rot_z(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
 
 // The rotation nearest to M in the Frobenius norm (SVD: U diag(1, 1, det(U V^T)) V^T).
@@ -32,12 +31,18 @@ std::string fmt_deg(double rad) { return std::to_string(rad2deg(rad)); }
 
 }  // namespace
 
-Eigen::Matrix3d paper_robot_R_target() { return rot_y(deg2rad(-90.0)) * rot_z(deg2rad(180.0)); }
-Eigen::Matrix3d upright_landmark_robot_R_target() { return rot_y(deg2rad(-90.0)); }
+// Written out exactly (the products of quarter turns, without the rounding of cos(90 deg)).
+Eigen::Matrix3d paper_robot_R_target() {  // rot(Y, -90 deg) * rot(Z, 180 deg)
+  return (Eigen::Matrix3d() << 0, 0, -1, 0, -1, 0, -1, 0, 0).finished();
+}
+Eigen::Matrix3d upright_landmark_robot_R_target() {  // rot(Y, -90 deg)
+  return (Eigen::Matrix3d() << 0, 0, -1, 0, 1, 0, 1, 0, 0).finished();
+}
 
 std::string ExtrinsicsInput::validate() const {
   if (!finite(cam_T_target_before)) return "the 'before' target pose is not finite";
-  if (cam_T_target_before.translation().z() <= 0.0) return "the 'before' target pose is not in front of the camera";
+  if (cam_T_target_before.translation().z() <= 0.0)
+    return "the 'before' target pose is not in front of the camera";
   if (after.empty()) return "no rotated view: at least one image after a rotation of the robot is needed";
   if (!std::isfinite(min_angle) || min_angle <= 0.0) return "min_angle must be finite and > 0";
   for (size_t k = 0; k < after.size(); ++k) {
@@ -50,17 +55,21 @@ std::string ExtrinsicsInput::validate() const {
              fmt_deg(min_angle) + " deg the camera's x, y position is undetermined";
     }
     if (!finite(after[k].cam_T_target)) return name + ": the target pose is not finite";
-    if (after[k].cam_T_target.translation().z() <= 0.0) return name + ": the target pose is not in front of the camera";
+    if (after[k].cam_T_target.translation().z() <= 0.0)
+      return name + ": the target pose is not in front of the camera";
   }
   const Eigen::Matrix3d& R = robot_R_target;
   if (!R.allFinite() || (R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
       std::abs(R.determinant() - 1.0) > 1e-6) {
     return "robot_R_target (RR_o) is not a rotation matrix";
   }
-  if (!target_height) return "the target height H_o is missing (height of the target's origin above the floor, m)";
-  if (!std::isfinite(*target_height) || *target_height <= 0.0) return "the target height H_o must be finite and > 0 (m)";
+  if (!target_height)
+    return "the target height H_o is missing (height of the target's origin above the floor, m)";
+  if (!std::isfinite(*target_height) || *target_height <= 0.0)
+    return "the target height H_o must be finite and > 0 (m)";
   if (origin == RobotOrigin::kTopSurface && !robot_height) {
-    return "the robot height H_R is missing (height of the robot's top surface above the floor, m): the robot "
+    return "the robot height H_R is missing (height of the robot's top surface above the floor, m): the "
+           "robot "
            "frame's origin was put on the top surface";
   }
   if (robot_height && (!std::isfinite(*robot_height) || *robot_height <= 0.0)) {
@@ -85,7 +94,8 @@ ExtrinsicsResult calibrate_extrinsics(const ExtrinsicsInput& in) {
   Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
   for (const Eigen::Matrix3d& E : estimates) sum += E;
   const Eigen::Matrix3d RR_c = project_to_so3(sum);
-  for (const Eigen::Matrix3d& E : estimates) res.rotation_residuals.push_back(rotation_angle(E * RR_c.transpose()));
+  for (const Eigen::Matrix3d& E : estimates)
+    res.rotation_residuals.push_back(rotation_angle(E * RR_c.transpose()));
 
   // Translation x, y from (16): (RR_R* - I) Rt_c = RR_c ct_o - RR_R* RR_c c*t_o, the x-y rows of each
   // rotation stacked (the z row of RR_R* - I is zero).
@@ -108,7 +118,8 @@ ExtrinsicsResult calibrate_extrinsics(const ExtrinsicsInput& in) {
 
   // z from the heights: the target's origin is H_o above the floor, i.e. at height h in {R}; the
   // camera sits (RR_c c t_o)_z below it. Every view gives an estimate (rotation about z keeps it).
-  const double h = in.origin == RobotOrigin::kFloor ? *in.target_height : *in.target_height - *in.robot_height;
+  const double h =
+      in.origin == RobotOrigin::kFloor ? *in.target_height : *in.target_height - *in.robot_height;
   std::vector<double> zs;
   zs.push_back(h - (RR_c * ct_o).z());
   for (const RotatedView& v : in.after) zs.push_back(h - (RR_c * v.cam_T_target.translation()).z());
@@ -137,7 +148,8 @@ Eigen::Vector3d rpy_from_rotation(const Eigen::Matrix3d& R) {
 }
 
 Eigen::Matrix3d rotation_from_rpy(const Eigen::Vector3d& rpy) {
-  return (Eigen::AngleAxisd(rpy.z(), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(rpy.y(), Eigen::Vector3d::UnitY()) *
+  return (Eigen::AngleAxisd(rpy.z(), Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(rpy.y(), Eigen::Vector3d::UnitY()) *
           Eigen::AngleAxisd(rpy.x(), Eigen::Vector3d::UnitX()))
       .toRotationMatrix();
 }

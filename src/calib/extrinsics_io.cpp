@@ -15,16 +15,14 @@ namespace {
 // Shortest text that reads back to the same double (YAML-safe: plain decimal or exponent).
 std::string num(double v) {
   if (v == 0.0) v = 0.0;  // no "-0"
-  std::ostringstream s;
-  s << std::setprecision(17) << v;
-  double back = 0;
-  for (int p = 6; p <= 17; ++p) {
+  for (int p = 6; p < 17; ++p) {
     std::ostringstream t;
     t << std::setprecision(p) << v;
-    back = std::stod(t.str());
-    if (back == v) return t.str();
+    if (std::stod(t.str()) == v) return t.str();
   }
-  return s.str();
+  std::ostringstream t;
+  t << std::setprecision(17) << v;
+  return t.str();
 }
 
 template <class It>
@@ -51,9 +49,11 @@ std::vector<double> numbers(const std::string& file, const YAML::Node& parent, c
                             const std::string& full_key, size_t count) {
   const YAML::Node n = parent[key];
   if (!n) fail(file, parent.Mark(), full_key, "missing");
-  if (!n.IsSequence()) fail(file, n.Mark(), full_key, "expected a sequence of " + std::to_string(count) + " numbers");
+  if (!n.IsSequence())
+    fail(file, n.Mark(), full_key, "expected a sequence of " + std::to_string(count) + " numbers");
   if (n.size() != count) {
-    fail(file, n.Mark(), full_key, "expected " + std::to_string(count) + " values, found " + std::to_string(n.size()));
+    fail(file, n.Mark(), full_key,
+         "expected " + std::to_string(count) + " values, found " + std::to_string(n.size()));
   }
   std::vector<double> v;
   for (size_t i = 0; i < count; ++i) {
@@ -62,7 +62,8 @@ std::vector<double> numbers(const std::string& file, const YAML::Node& parent, c
     } catch (const YAML::Exception&) {
       fail(file, n[i].Mark(), full_key, "value " + std::to_string(i + 1) + " is not a number");
     }
-    if (!std::isfinite(v.back())) fail(file, n[i].Mark(), full_key, "value " + std::to_string(i + 1) + " is not finite");
+    if (!std::isfinite(v.back()))
+      fail(file, n[i].Mark(), full_key, "value " + std::to_string(i + 1) + " is not finite");
   }
   return v;
 }
@@ -71,12 +72,13 @@ std::vector<double> numbers(const std::string& file, const YAML::Node& parent, c
 
 std::string urdf_origin(const Eigen::Isometry3d& T) {
   const Eigen::Vector3d t = T.translation(), rpy = rpy_from_rotation(T.linear());
-  return "<origin xyz=\"" + fixed6(t.x()) + " " + fixed6(t.y()) + " " + fixed6(t.z()) + "\" rpy=\"" + fixed6(rpy.x()) +
-         " " + fixed6(rpy.y()) + " " + fixed6(rpy.z()) + "\"/>";
+  return "<origin xyz=\"" + fixed6(t.x()) + " " + fixed6(t.y()) + " " + fixed6(t.z()) + "\" rpy=\"" +
+         fixed6(rpy.x()) + " " + fixed6(rpy.y()) + " " + fixed6(rpy.z()) + "\"/>";
 }
 
-std::string extrinsics_yaml(const ExtrinsicsResult& r, const ExtrinsicsInput& in) {
-  const Eigen::Isometry3d& T = r.robot_T_cam;
+std::string extrinsics_yaml(const ExtrinsicsResult& r, const ExtrinsicsInput& in,
+                            const ExtrinsicsRefinement* refinement) {
+  const Eigen::Isometry3d& T = refinement ? refinement->robot_T_cam : r.robot_T_cam;
   const Eigen::Matrix3d R = T.linear();
   const Eigen::Quaterniond q(R);
   const Eigen::Vector3d rpy = rpy_from_rotation(R);
@@ -110,15 +112,32 @@ std::string extrinsics_yaml(const ExtrinsicsResult& r, const ExtrinsicsInput& in
     << "robot_T_cam:\n"
     << "  translation: " << seq(T.translation().data(), T.translation().data() + 3) << "  # m\n"
     << "  rotation: {rows: 3, cols: 3, data: " << seq(rows.begin(), rows.end()) << "}  # row-major\n"
-    << "  quaternion_xyzw: [" << num(q.x()) << ", " << num(q.y()) << ", " << num(q.z()) << ", " << num(q.w()) << "]\n"
+    << "  quaternion_xyzw: [" << num(q.x()) << ", " << num(q.y()) << ", " << num(q.z()) << ", " << num(q.w())
+    << "]\n"
     << "  rpy: " << seq(rpy.data(), rpy.data() + 3) << "  # rad, R = Rz(yaw) Ry(pitch) Rx(roll)\n"
     << "urdf: '" << urdf_origin(T) << "'\n"
-    << "calibration:\n"
+    << "method: " << (refinement ? "refined" : "closed_form") << "\n";
+  if (refinement) {
+    const Eigen::Vector3d t0 = r.robot_T_cam.translation(), rpy0 = rpy_from_rotation(r.robot_T_cam.linear());
+    y << "refinement:  # joint fit of every view's corners (docs/calibration.md)\n"
+      << "  initial_rms_px: " << num(refinement->initial_rms_px) << "\n"
+      << "  rms_px: " << num(refinement->rms_px) << "\n"
+      << "  iterations: " << refinement->iterations << "\n"
+      << "  converged: " << (refinement->converged ? "true" : "false") << "\n"
+      << "  target_xy: " << seq(refinement->target_xy.data(), refinement->target_xy.data() + 2)
+      << "  # m, in {R}\n"
+      << "  closed_form_translation: " << seq(t0.data(), t0.data() + 3) << "\n"
+      << "  closed_form_rpy: " << seq(rpy0.data(), rpy0.data() + 3) << "\n"
+      << "  camera_height_above_floor: "
+      << num(floor ? T.translation().z() : T.translation().z() + *in.robot_height) << "\n";
+  }
+  y << "calibration:  # the closed form's record\n"
     << "  target_height: " << num(*in.target_height) << "  # H_o, m\n"
     << "  robot_height: " << (in.robot_height ? num(*in.robot_height) : std::string("null")) << "  # H_R, m\n"
     << "  robot_R_target: {rows: 3, cols: 3, data: " << seq(rr_o.begin(), rr_o.end()) << "}\n"
     << "  angles_deg: " << seq(angles.begin(), angles.end()) << "\n"
-    << "  rotation_residuals_deg: " << seq(rot_res.begin(), rot_res.end()) << "  # before, then each rotation\n"
+    << "  rotation_residuals_deg: " << seq(rot_res.begin(), rot_res.end())
+    << "  # before, then each rotation\n"
     << "  xy_residuals_m: " << xy_res << "\n"
     << "  z_residuals_m: " << seq(z_res.begin(), z_res.end()) << "\n"
     << "  xy_condition: " << num(r.xy_condition) << "\n"
@@ -129,8 +148,9 @@ std::string extrinsics_yaml(const ExtrinsicsResult& r, const ExtrinsicsInput& in
   return y.str();
 }
 
-void write_extrinsics(const std::filesystem::path& path, const ExtrinsicsResult& result, const ExtrinsicsInput& input) {
-  write_file_atomic(path, extrinsics_yaml(result, input));
+void write_extrinsics(const std::filesystem::path& path, const ExtrinsicsResult& result,
+                      const ExtrinsicsInput& input, const ExtrinsicsRefinement* refinement) {
+  write_file_atomic(path, extrinsics_yaml(result, input, refinement));
 }
 
 Eigen::Isometry3d read_extrinsics(const std::filesystem::path& path) {
@@ -149,14 +169,16 @@ Eigen::Isometry3d read_extrinsics(const std::filesystem::path& path) {
   const std::vector<double> t = numbers(file, node, "translation", "robot_T_cam.translation", 3);
   const YAML::Node rot = node["rotation"];
   if (!rot) fail(file, node.Mark(), "robot_T_cam.rotation", "missing");
-  if (!rot.IsMap()) fail(file, rot.Mark(), "robot_T_cam.rotation", "expected {rows: 3, cols: 3, data: [9 numbers]}");
+  if (!rot.IsMap())
+    fail(file, rot.Mark(), "robot_T_cam.rotation", "expected {rows: 3, cols: 3, data: [9 numbers]}");
   const std::vector<double> d = numbers(file, rot, "data", "robot_T_cam.rotation.data", 9);
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) T.linear()(i, j) = d[static_cast<size_t>(3 * i + j)];
   }
   const Eigen::Matrix3d R = T.linear();
-  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 || std::abs(R.determinant() - 1.0) > 1e-6) {
+  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
+      std::abs(R.determinant() - 1.0) > 1e-6) {
     fail(file, rot.Mark(), "robot_T_cam.rotation", "is not a rotation matrix (orthonormal, det +1)");
   }
   T.translation() << t[0], t[1], t[2];

@@ -1,10 +1,9 @@
 // Camera intrinsics by Zhang's method: OpenCV's chessboard detector, sub-pixel refinement and
 // calibrateCamera, wrapped with per-view diagnostics and strict input checks.
+#include <cmath>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-
-#include <cmath>
 #include <string>
 
 #include "qrlandmark/calib.hpp"
@@ -61,15 +60,18 @@ std::optional<std::vector<Eigen::Vector2d>> find_chessboard(const cv::Mat& grey,
                                                             const IntrinsicsOptions& options) {
   if (std::string e = board.validate(); !e.empty()) throw Error(e);
   if (std::string e = options.validate(); !e.empty()) throw Error("intrinsics options: " + e);
-  if (grey.empty() || grey.type() != CV_8UC1) throw Error("find_chessboard: expected a non-empty 8-bit grey image");
+  if (grey.empty() || grey.type() != CV_8UC1)
+    throw Error("find_chessboard: expected a non-empty 8-bit grey image");
   std::vector<cv::Point2f> corners;
   const cv::Size pattern(board.cols, board.rows);
-  if (!cv::findChessboardCorners(grey, pattern, corners, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+  if (!cv::findChessboardCorners(grey, pattern, corners,
+                                 cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
     return std::nullopt;
   }
-  cv::cornerSubPix(grey, corners, cv::Size(options.subpix_win_size, options.subpix_win_size), cv::Size(-1, -1),
-                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, options.subpix_max_iterations,
-                                    options.subpix_epsilon));
+  cv::cornerSubPix(grey, corners, cv::Size(options.subpix_win_size, options.subpix_win_size),
+                   cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT,
+                                    options.subpix_max_iterations, options.subpix_epsilon));
   std::vector<Eigen::Vector2d> out;
   out.reserve(corners.size());
   for (const cv::Point2f& p : corners) out.emplace_back(p.x, p.y);
@@ -101,7 +103,8 @@ IntrinsicsResult calibrate_from_corners(std::span<const ViewResult> views, int i
                   " corners, the board has " + std::to_string(object.size()));
     }
     std::vector<cv::Point2f> pts;
-    for (const Eigen::Vector2d& p : v.corners_px) pts.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+    for (const Eigen::Vector2d& p : v.corners_px)
+      pts.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
     image_points.push_back(std::move(pts));
     object_points.push_back(object);
     used.push_back(i);
@@ -121,8 +124,9 @@ IntrinsicsResult calibrate_from_corners(std::span<const ViewResult> views, int i
   cv::Mat K, dist, std_intr, std_extr, per_view;
   std::vector<cv::Mat> rvecs, tvecs;
   try {
-    result.rms_px = cv::calibrateCamera(object_points, image_points, cv::Size(image_width, image_height), K, dist,
-                                        rvecs, tvecs, std_intr, std_extr, per_view, options.opencv_flags);
+    result.rms_px =
+        cv::calibrateCamera(object_points, image_points, cv::Size(image_width, image_height), K, dist, rvecs,
+                            tvecs, std_intr, std_extr, per_view, options.opencv_flags);
   } catch (const cv::Exception& e) {
     result.failure = std::string("calibrateCamera failed: ") + e.what();
     return result;
@@ -131,7 +135,8 @@ IntrinsicsResult calibrate_from_corners(std::span<const ViewResult> views, int i
     for (int c = 0; c < 3; ++c) result.camera.K(r, c) = K.at<double>(r, c);
   }
   result.camera.dist = {};
-  for (int i = 0; i < 5 && i < static_cast<int>(dist.total()); ++i) result.camera.dist[i] = dist.at<double>(i);
+  for (int i = 0; i < 5 && i < static_cast<int>(dist.total()); ++i)
+    result.camera.dist[i] = dist.at<double>(i);
   for (int i = 0; i < 9 && i < static_cast<int>(std_intr.total()); ++i) {
     // std_intr: fx, fy, cx, cy, k1, k2, p1, p2, k3, ...
     result.intrinsics_std[i] = std_intr.at<double>(i);
@@ -166,9 +171,9 @@ IntrinsicsResult calibrate_intrinsics(std::span<const std::filesystem::path> ima
       size = grey.size();
       first = path.string();
     } else if (grey.size() != size) {
-      throw Error("image '" + path.string() + "' is " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
-                  " but '" + first + "' is " + std::to_string(size.width) + "x" + std::to_string(size.height) +
-                  ": all calibration images must have the same size");
+      throw Error("image '" + path.string() + "' is " + std::to_string(grey.cols) + "x" +
+                  std::to_string(grey.rows) + " but '" + first + "' is " + std::to_string(size.width) + "x" +
+                  std::to_string(size.height) + ": all calibration images must have the same size");
     }
     ViewResult v;
     v.name = path.string();

@@ -7,8 +7,9 @@
 
 namespace qrl::calib {
 
-TargetPose cam_T_target_from_corners(const camera::Camera& camera, const std::array<Eigen::Vector2d, 4>& corners_px,
-                                     double target_side_m, double corner_sigma_px) {
+TargetPose cam_T_target_from_corners(const camera::Camera& camera,
+                                     const std::array<Eigen::Vector2d, 4>& corners_px, double target_side_m,
+                                     double corner_sigma_px) {
   if (std::string e = camera.validate(); !e.empty()) throw Error("camera: " + e);
   if (!(target_side_m > 0.0)) throw Error("target side must be > 0 (m)");
   TargetPose out;
@@ -17,13 +18,14 @@ TargetPose cam_T_target_from_corners(const camera::Camera& camera, const std::ar
     if (!corners_px[i].allFinite()) throw Error("corner P" + std::to_string(i + 1) + " is not finite");
     if (!camera.is_inside(corners_px[i])) {
       out.failure = "corner P" + std::to_string(i + 1) + " (" + std::to_string(corners_px[i].x()) + ", " +
-                    std::to_string(corners_px[i].y()) + ") is outside the " + std::to_string(camera.width) + "x" +
-                    std::to_string(camera.height) + " image";
+                    std::to_string(corners_px[i].y()) + ") is outside the " + std::to_string(camera.width) +
+                    "x" + std::to_string(camera.height) + " image";
       return out;
     }
     const camera::Undistorted u = camera.undistort_pixel(corners_px[i]);
     if (!u.converged) {
-      out.failure = "corner P" + std::to_string(i + 1) + " cannot be undistorted with this camera's distortion";
+      out.failure =
+          "corner P" + std::to_string(i + 1) + " cannot be undistorted with this camera's distortion";
       return out;
     }
     ideal[i] = u.point;

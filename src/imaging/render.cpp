@@ -15,13 +15,11 @@
 #include <map>
 #include <opencv2/imgproc.hpp>
 #include <vector>
-#include <cstdlib>
 
 #include "internal.hpp"
 #include "qrlandmark/common.hpp"
 
 namespace qrl::imaging {
-long g_evals[4] = {0,0,0,0}; long g_pix[4] = {0,0,0,0};
 namespace {
 
 using detail::cmj_pattern;
@@ -209,7 +207,7 @@ class Rasteriser {
  public:
   Rasteriser(const Lattice& lattice, std::vector<Prepared>& landmarks, const RenderOptions& options,
              Workspace& ws)
-      : lat_(lattice), lm_(landmarks), opt_(options), ws_(ws) {}
+      : lat_(lattice), lm_(landmarks), opt_(options), ws_(ws), maps_(landmarks.size()) {}
 
   // Accumulates, over the union box, `weight` times the landmark layer (premultiplied levels, the
   // landmark samples' share of `levels`) into `layer` and the background's share into `alpha`.
@@ -238,7 +236,7 @@ class Rasteriser {
           hrow[lx - p.x0] = h;
           if (!lat_.valid[i] || !(h.z() > best_w[i])) continue;
           const double iw = 1.0 / h.z();
-          const auto ink = p.pattern->ink(h.x() * iw, h.y() * iw); ++g_evals[0];
+          const auto ink = p.pattern->ink(h.x() * iw, h.y() * iw);
           if (ink == marker::Pattern::Ink::Outside) continue;
           best_w[i] = h.z();
           cls[i] = class_of(p.scene_index, ink);
@@ -260,8 +258,7 @@ class Rasteriser {
       }
     }
     // Step 4: the pixels.
-    std::vector<int> row_cand, cand;
-    std::vector<PixelMap> maps(lm_.size());
+    std::vector<int> row_cand;
     for (int y = lat_.uy0; y <= lat_.uy1; ++y) {
       row_cand.clear();
       for (std::size_t k = 0; k < lm_.size(); ++k) {
@@ -272,50 +269,22 @@ class Rasteriser {
       const int ey = y - lat_.uy0;
       for (int x = lat_.ux0; x <= lat_.ux1; ++x) {
         const int ex = x - lat_.ux0;
-        float* lpx = lrow + static_cast<std::ptrdiff_t>(ex) * channels;
-        cand.clear();
+        cand_.clear();
         for (int k : row_cand) {
-          if (x >= lm_[k].x0 && x <= lm_[k].x1) cand.push_back(k);
+          if (x >= lm_[k].x0 && x <= lm_[k].x1) cand_.push_back(k);
         }
         const std::size_t i00 = lat_.at(x, y);
         cur_ = i00;
         const bool corners_valid = lat_.valid[i00] && lat_.valid[i00 + 1] && lat_.valid[i00 + lat_.stride] &&
                                    lat_.valid[i00 + lat_.stride + 1];
-        if (cand.empty() || !corners_valid) {
-          arow[ex] += weight;
-          continue;
-        }
+        float* lpx = lrow + static_cast<std::ptrdiff_t>(ex) * channels;
         const bool is_edge = edge[static_cast<std::size_t>(ey) * uw + ex] != 0;
-        bool fine = is_edge, small_footprint = true;
-        int s = opt_.min_samples_per_axis;
-        for (int k : cand) {
-          const Prepared& p = lm_[k];
-          maps[k].set(p.corner(x, y), p.corner(x + 1, y), p.corner(x, y + 1), p.corner(x + 1, y + 1));
-          const int need = p.footprint_test ? footprint_samples(p, maps[k]) : 0;
-          if (need > 0) {
-            fine = true;
-            small_footprint = false;
-            s = std::max(s, need);
-          }
-        }
-        if (!fine && neighbour_edge(ex, ey, uw, uh)) { fine = !midpoints_agree(cand, maps, cls[i00]); ++g_evals[3]; }
-        if (is_edge) ++g_pix[0];
-        if (is_edge && small_footprint) {
-          const std::uint16_t corner[4] = {cls[i00], cls[i00 + 1], cls[i00 + lat_.stride + 1], cls[i00 + lat_.stride]};
-          EdgeCoverage ec;
-          if (single_edge(cand, maps, corner, ec)) { ++g_pix[1];
-            for (const auto& [c, f] : {std::pair{ec.a, ec.coverage_a}, std::pair{ec.b, 1.0 - ec.coverage_a}}) {
-              if (c == 0) {
-                arow[ex] += static_cast<float>(weight * f);
-              } else {
-                for (int ch = 0; ch < channels; ++ch) lpx[ch] += static_cast<float>(weight * f * levels[c][ch]);
-              }
-            }
-            continue;
-          }
-        }
-        if (!fine) {
-          const std::uint16_t c = cls[i00];
+        const bool near_edge = !is_edge && neighbour_edge(ex, ey, uw, uh);
+        bool footprint_test = false;
+        for (int k : cand_) footprint_test = footprint_test || lm_[k].footprint_test;
+        if (cand_.empty() || !corners_valid || (!is_edge && !near_edge && !footprint_test)) {
+          // The common case: one value for the whole pixel.
+          const std::uint16_t c = cand_.empty() || !corners_valid ? 0 : cls[i00];
           if (c == 0) {
             arow[ex] += weight;
           } else {
@@ -323,61 +292,184 @@ class Rasteriser {
           }
           continue;
         }
-        s = std::min(s, opt_.max_samples_per_axis);
-        const auto pattern = pattern_for(s, x, y);
-        const int total = static_cast<int>(pattern.size());
-        if (cand.size() == 1) {
-          int c4[4] = {0, 0, 0, 0};  // Paper, Black, Ring, none
-          sample_single(lm_[cand[0]], maps[cand[0]], pattern, c4);
-          const int base = 1 + kInks * lm_[cand[0]].scene_index;
-          const double inv = weight / total;
-          for (int ch = 0; ch < channels; ++ch) {
-            double acc = 0;
-            for (int ink = 0; ink < kInks; ++ink) acc += c4[ink] * static_cast<double>(levels[base + ink][ch]);
-            lpx[ch] += static_cast<float>(acc * inv);
-          }
-          arow[ex] += static_cast<float>(c4[3] * inv);
-          continue;
-        }
-        double acc[3] = {0, 0, 0};
-        int background = 0;
-        for (const Eigen::Vector2f& ab : pattern) {
-          const std::uint16_t c = classify(cand, maps, ab.x(), ab.y());
-          if (c == 0) {
-            ++background;
+        Mix mix;
+        pixel_ = {x, y};
+        const std::uint16_t corner[4] = {cls[i00], cls[i00 + 1], cls[i00 + lat_.stride + 1], cls[i00 + lat_.stride]};
+        shade(corner, is_edge, near_edge, mix);
+        for (int i = 0; i < mix.n; ++i) {
+          const double f = weight * mix.w[i];
+          if (mix.cls[i] == 0) {
+            arow[ex] += static_cast<float>(f);
           } else {
-            for (int ch = 0; ch < channels; ++ch) acc[ch] += levels[c][ch];
+            for (int ch = 0; ch < channels; ++ch) lpx[ch] += static_cast<float>(f * levels[mix.cls[i]][ch]);
           }
         }
-        const double inv = weight / total;
-        for (int ch = 0; ch < channels; ++ch) lpx[ch] += static_cast<float>(acc[ch] * inv);
-        arow[ex] += static_cast<float>(background * inv);
       }
     }
   }
 
  private:
+  // Area fractions of the classes in one pixel.
+  struct Mix {
+    static constexpr int kMax = 4 * kInks + 1;
+    std::uint16_t cls[kMax];
+    double w[kMax];
+    int n = 0;
+    void add(std::uint16_t c, double f) {
+      for (int i = 0; i < n; ++i) {
+        if (cls[i] == c) {
+          w[i] += f;
+          return;
+        }
+      }
+      if (n < kMax) {
+        cls[n] = c;
+        w[n++] = f;
+      } else {
+        w[0] += f;  // more classes than ever meet in one pixel: keep the total
+      }
+    }
+  };
+
+  // A square part of the current pixel: origin (a, b) and side h in pixel-local units.
+  struct Cell {
+    double a = 0, b = 0, h = 1;
+    Eigen::Vector2d at(double u, double v) const { return {a + h * u, b + h * v}; }
+  };
+
+  // The pixel's shading, from its corner classes: one value, an exact edge, sub-cells or samples.
+  void shade(const std::uint16_t corner[4], bool is_edge, bool neighbour_edge, Mix& mix) {
+    // Footprint: how far the pixel spreads on the planes it may see, against their finest features.
+    Footprint fp;
+    for (int k : cand_) {
+      const Prepared& p = lm_[k];
+      const int x = pixel_.x(), y = pixel_.y();
+      maps_[k].set(p.corner(x, y), p.corner(x + 1, y), p.corner(x, y + 1), p.corner(x + 1, y + 1));
+      if (p.footprint_test) fp.merge(footprint(p, maps_[k]));
+    }
+    const Cell pixel;
+    if (fp.fine_samples > 0) {  // features smaller than the pixel (a far landmark)
+      if (fp.cells > 0 && fp.cells <= kMaxCells) {
+        cells(fp.cells, corner, mix);
+      } else {
+        supersample(pixel, std::clamp(fp.fine_samples, opt_.min_samples_per_axis, opt_.max_samples_per_axis), 1.0,
+                    mix);
+      }
+      return;
+    }
+    if (is_edge) {
+      if (!single_edge(pixel, corner, true, 1.0, mix)) supersample(pixel, opt_.min_samples_per_axis, 1.0, mix);
+      return;
+    }
+    if (neighbour_edge && !midpoints_agree(pixel, corner[0])) {
+      supersample(pixel, opt_.min_samples_per_axis, 1.0, mix);
+      return;
+    }
+    mix.add(corner[0], 1.0);
+  }
+
+  // The pixel split in m x m cells, each small enough on the plane for the corner test; each cell is
+  // then shaded like a pixel (one value, an exact edge, or samples).
+  void cells(int m, const std::uint16_t corner[4], Mix& mix) {
+    std::uint16_t q[(kMaxCells + 1) * (kMaxCells + 1)];
+    const int st = m + 1;
+    for (int j = 0; j <= m; ++j) {
+      for (int i = 0; i <= m; ++i) {
+        const bool ci = i == 0 || i == m, cj = j == 0 || j == m;
+        q[j * st + i] = ci && cj ? corner[(j == 0 ? (i == 0 ? 0 : 1) : (i == 0 ? 3 : 2))]
+                                 : classify(static_cast<double>(i) / m, static_cast<double>(j) / m);
+      }
+    }
+    bool cell_edge[kMaxCells * kMaxCells];
+    for (int j = 0; j < m; ++j) {
+      for (int i = 0; i < m; ++i) {
+        const std::uint16_t c = q[j * st + i];
+        cell_edge[j * m + i] = q[j * st + i + 1] != c || q[(j + 1) * st + i] != c || q[(j + 1) * st + i + 1] != c;
+      }
+    }
+    const double h = 1.0 / m, area = h * h;
+    for (int j = 0; j < m; ++j) {
+      for (int i = 0; i < m; ++i) {
+        const Cell cell{i * h, j * h, h};
+        const std::uint16_t cc[4] = {q[j * st + i], q[j * st + i + 1], q[(j + 1) * st + i + 1], q[(j + 1) * st + i]};
+        if (cell_edge[j * m + i]) {
+          if (!single_edge(cell, cc, false, area, mix)) supersample(cell, opt_.min_samples_per_axis, area, mix);
+          continue;
+        }
+        // A vertex can poke in from a neighbour cell with an edge, or from the next pixel.
+        const bool border = i == 0 || j == 0 || i == m - 1 || j == m - 1;
+        const bool near_edge = (i > 0 && cell_edge[j * m + i - 1]) || (i + 1 < m && cell_edge[j * m + i + 1]) ||
+                               (j > 0 && cell_edge[(j - 1) * m + i]) || (j + 1 < m && cell_edge[(j + 1) * m + i]);
+        if ((border || near_edge) && !midpoints_agree(cell, cc[0])) {
+          supersample(cell, opt_.min_samples_per_axis, area, mix);
+        } else {
+          mix.add(cc[0], area);
+        }
+      }
+    }
+  }
+
+  struct Footprint {
+    int fine_samples = 0;  // > 0: the pixel needs this many samples per axis (0: corner test suffices)
+    int cells = 0;         // > 0: or m x m cells, when only coarse features (not the QR code) are near
+    void merge(const Footprint& o) {
+      if (o.fine_samples == 0) return;
+      cells = fine_samples == 0 ? o.cells : ((cells == 0 || o.cells == 0) ? 0 : std::max(cells, o.cells));
+      fine_samples = std::max(fine_samples, o.fine_samples);
+    }
+  };
+
+  // Whether the pixel's footprint on the plane is larger than the pattern's finest feature nearby
+  // (which could then fit between the corners), and how finely to shade it then.
+  Footprint footprint(const Prepared& p, const PixelMap& m) const {
+    Eigen::Vector2d q[4];
+    int front = 0;
+    for (int i = 0; i < 4; ++i) {
+      const Eigen::Vector3d h = m.corner(i);
+      if (h.z() > 0.0) {
+        ++front;
+        q[i] = h.head<2>() / h.z();
+      }
+    }
+    if (front == 0) return {};
+    if (front < 4) return {opt_.max_samples_per_axis, 0};  // the plane's horizon crosses the pixel
+    double extent = 0.0;  // the footprint's diameter
+    for (int i = 0; i < 4; ++i) {
+      for (int j = i + 1; j < 4; ++j) extent = std::max(extent, (q[i] - q[j]).squaredNorm());
+    }
+    extent = std::sqrt(extent);
+    if (extent <= p.coarse_feature && extent <= p.fine_feature) return {};
+    // Far from the disc: no feature there at all.
+    const double r = p.pattern->geometry().extent_radius() + extent;
+    if (std::min({q[0].squaredNorm(), q[1].squaredNorm(), q[2].squaredNorm(), q[3].squaredNorm()}) > r * r) {
+      return {};
+    }
+    const bool near_qr = std::abs(q[0].x()) < p.qr_half + extent && std::abs(q[0].y()) < p.qr_half + extent;
+    const double feature = near_qr ? std::min(p.fine_feature, p.coarse_feature) : p.coarse_feature;
+    if (extent <= feature) return {};
+    return {static_cast<int>(std::ceil(kSamplesPerFeature * extent / feature)),
+            near_qr ? 0 : static_cast<int>(std::ceil(extent / feature))};
+  }
+
   // Side i of the current pixel (0 top, 1 right, 2 bottom, 3 left) in the lattice's side cache.
   SideCache& side_cache(int i) const {
     const std::size_t at = cur_ + (i == 1 ? 1 : 0) + (i == 2 ? static_cast<std::size_t>(lat_.stride) : 0);
     return (i == 0 || i == 2) ? ws_.hside[at] : ws_.vside[at];
   }
 
-  struct EdgeCoverage {
-    std::uint16_t a = 0, b = 0;  // the two classes
-    double coverage_a = 0;       // area fraction of the pixel in class a
-  };
-
-  // Exact coverage of a pixel crossed by one edge (straight or gently curved: the rings): the edge's
-  // crossings with the pixel sides by bisection, its sagitta by bisection along the chord's
+  // Exact coverage of a cell crossed by one edge (straight or gently curved: the rings): the edge's
+  // crossings with the cell's sides by bisection, its sagitta by bisection along the chord's
   // perpendicular bisector, area = polygon + 2/3 chord x sagitta (parabolic segment). Returns false,
-  // for supersampling instead, when the pixel is not that simple (a feature's corner inside, two
-  // edges, a third class), as shown by the side midpoints and the centre. Pixel corners P0 (0,0),
-  // P1 (1,0), P2 (1,1), P3 (0,1); `corner` holds their classes in that order.
-  bool single_edge(const std::vector<int>& cand, const std::vector<PixelMap>& maps, const std::uint16_t corner[4],
-                   EdgeCoverage& out) const {
+  // for supersampling instead, when the cell is not that simple (a feature's corner inside, two
+  // edges, a third class), as shown by the side midpoints and the centre. Cell corners P0 (0,0),
+  // P1 (1,0), P2 (1,1), P3 (0,1) in cell units; `corner` holds their classes in that order. With
+  // `cached` (whole pixels only), side results are shared with the neighbours through the lattice.
+  bool single_edge(const Cell& cell, const std::uint16_t corner[4], bool cached, double area, Mix& mix) const {
     static constexpr double kP[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
-    const auto f = [&](const Eigen::Vector2d& q) { return classify(cand, maps, q.x(), q.y()); };
+    const auto f = [&](const Eigen::Vector2d& q) {
+      const Eigen::Vector2d p = cell.at(q.x(), q.y());
+      return classify(p.x(), p.y());
+    };
     const auto P = [](int i) { return Eigen::Vector2d(kP[i & 3][0], kP[i & 3][1]); };
     int sides[2], n = 0;
     for (int i = 0; i < 4; ++i) {
@@ -388,8 +480,7 @@ class Rasteriser {
     }
     if (n != 2) return false;
     const std::uint16_t a = corner[(sides[0] + 1) & 3], b = corner[sides[0]];  // a after the 1st crossing
-    // Side midpoints: one crossing per transition side, none on the others. Sides are shared with
-    // the neighbours, so their midpoint classes and crossings are cached on the lattice.
+    // Side midpoints: one crossing per transition side, none on the others.
     Eigen::Vector2d e[2];
     int k = 0;
     for (int i = 0; i < 4; ++i) {
@@ -397,9 +488,11 @@ class Rasteriser {
       static constexpr int kStart[4] = {0, 1, 3, 0}, kEnd[4] = {1, 2, 2, 3};
       const std::uint16_t c0 = corner[kStart[i]], c1 = corner[kEnd[i]];
       const auto point = [i](double t) {
-        return i == 0 ? Eigen::Vector2d(t, 0) : i == 1 ? Eigen::Vector2d(1, t) : i == 2 ? Eigen::Vector2d(t, 1) : Eigen::Vector2d(0, t);
+        return i == 0 ? Eigen::Vector2d(t, 0)
+                      : i == 1 ? Eigen::Vector2d(1, t) : i == 2 ? Eigen::Vector2d(t, 1) : Eigen::Vector2d(0, t);
       };
-      SideCache& sc = side_cache(i);
+      SideCache local;
+      SideCache& sc = cached ? side_cache(i) : local;
       if (sc.state == 0) {
         sc.mid = f(point(0.5));
         sc.state = 1;
@@ -411,7 +504,7 @@ class Rasteriser {
       if (sc.mid != c0 && sc.mid != c1) return false;
       if (sc.state == 1) {
         double lo = sc.mid == c0 ? 0.5 : 0.0, hi = sc.mid == c0 ? 1.0 : 0.5;  // class c0 at lo
-        for (int it = 0; it < 9; ++it) {  // to 1/1024 px
+        for (int it = 0; it < 9; ++it) {  // to 1/1024 of the side
           const double m = (lo + hi) / 2;
           (f(point(m)) == c0 ? lo : hi) = m;
         }
@@ -427,7 +520,7 @@ class Rasteriser {
     Eigen::Vector2d nrm(-chord.y() / len, chord.x() / len);
     const int corner_a = (sides[0] + 1) & 3;
     if (nrm.dot(P(corner_a) - e[0]) > 0) nrm = -nrm;
-    // Sagitta: where the edge crosses the perpendicular bisector, within +-0.3 px of the chord.
+    // Sagitta: where the edge crosses the perpendicular bisector, within +-0.3 of the chord.
     const Eigen::Vector2d mid = (e[0] + e[1]) / 2;
     const std::uint16_t c_mid = f(mid);
     if (c_mid != a && c_mid != b) return false;
@@ -435,7 +528,7 @@ class Rasteriser {
     const double toward = c_mid == a ? 1.0 : -1.0;  // search direction
     if (f(mid + toward * kMaxSagitta * nrm) == c_mid) return false;
     double lo = 0, hi = kMaxSagitta;  // along `toward`; class c_mid at lo
-    for (int it = 0; it < 7; ++it) {  // to 0.3/128 px
+    for (int it = 0; it < 7; ++it) {  // to 0.3/128
       const double m = (lo + hi) / 2;
       (f(mid + toward * m * nrm) == c_mid ? lo : hi) = m;
     }
@@ -460,59 +553,37 @@ class Rasteriser {
       const Eigen::Vector2d& q = poly[(i + 1) % m];
       area2 += p.x() * q.y() - q.x() * p.y();
     }
-    out.a = a;
-    out.b = b;
-    out.coverage_a = std::clamp(std::abs(area2) / 2 + 2.0 / 3.0 * len * sagitta, 0.0, 1.0);
+    const double cov = std::clamp(std::abs(area2) / 2 + 2.0 / 3.0 * len * sagitta, 0.0, 1.0);
+    mix.add(a, area * cov);
+    mix.add(b, area * (1.0 - cov));
     return true;
   }
 
-  // The hot loop: one landmark, counts of each ink over the pattern's samples.
-  static void sample_single(const Prepared& p, const PixelMap& m, std::span<const Eigen::Vector2f> pattern,
-                            int* counts) {
-    const marker::Pattern& pat = *p.pattern;
-    for (const Eigen::Vector2f& ab : pattern) {
-      const double a = ab.x(), b = ab.y();
-      const double w = m.w(a, b);
-      if (!(w > 0.0)) {
-        ++counts[3];
-        continue;
+  // s x s correlated multi-jittered samples over the cell.
+  void supersample(const Cell& cell, int s, double area, Mix& mix) {
+    const auto pattern = pattern_for(s, pixel_.x(), pixel_.y());
+    const double w = area / static_cast<double>(pattern.size());
+    if (cand_.size() == 1) {  // the hot loop: counts per ink of one landmark
+      const Prepared& p = lm_[cand_[0]];
+      const PixelMap& m = maps_[cand_[0]];
+      int counts[4] = {0, 0, 0, 0};  // Paper, Black, Ring, Outside (= background)
+      for (const Eigen::Vector2f& ab : pattern) {
+        const double a = cell.a + cell.h * ab.x(), b = cell.b + cell.h * ab.y();
+        const double hw = m.w(a, b);
+        if (!(hw > 0.0)) {
+          ++counts[3];
+          continue;
+        }
+        const double iw = 1.0 / hw;
+        ++counts[static_cast<int>(p.pattern->ink(m.x(a, b) * iw, m.y(a, b) * iw))];
       }
-      const double iw = 1.0 / w;
-      ++counts[static_cast<int>(pat.ink(m.x(a, b) * iw, m.y(a, b) * iw))]; ++g_evals[2];  // Outside == 3
-    }
-  }
-
-  // Samples per axis the pixel needs because its footprint on the plane is larger than the pattern's
-  // finest feature nearby (which could then fit between the corners); 0 when the corner test is
-  // enough.
-  int footprint_samples(const Prepared& p, const PixelMap& m) const {
-    Eigen::Vector2d q[4];
-    int front = 0;
-    for (int i = 0; i < 4; ++i) {
-      const Eigen::Vector3d h = m.corner(i);
-      if (h.z() > 0.0) {
-        ++front;
-        q[i] = h.head<2>() / h.z();
+      for (int ink = 0; ink < kInks; ++ink) {
+        if (counts[ink]) mix.add(class_of(p.scene_index, static_cast<marker::Pattern::Ink>(ink)), w * counts[ink]);
       }
+      if (counts[3]) mix.add(0, w * counts[3]);
+      return;
     }
-    if (front == 0) return 0;
-    if (front < 4) return opt_.max_samples_per_axis;  // the plane's horizon crosses the pixel
-    double extent = 0.0;  // the footprint's diameter
-    for (int i = 0; i < 4; ++i) {
-      for (int j = i + 1; j < 4; ++j) extent = std::max(extent, (q[i] - q[j]).squaredNorm());
-    }
-    extent = std::sqrt(extent);
-    if (extent <= p.coarse_feature && extent <= p.fine_feature) return 0;
-    // Far from the disc: no feature there at all.
-    const double r = p.pattern->geometry().extent_radius() + extent;
-    if (std::min({q[0].squaredNorm(), q[1].squaredNorm(), q[2].squaredNorm(), q[3].squaredNorm()}) > r * r) {
-      return 0;
-    }
-    const bool near_qr = std::abs(q[0].x()) < p.qr_half + extent && std::abs(q[0].y()) < p.qr_half + extent;
-    const double feature = near_qr ? std::min(p.fine_feature, p.coarse_feature) : p.coarse_feature;
-    if (extent <= feature) return 0;
-    static const double kF = getenv("QRL_F") ? atof(getenv("QRL_F")) : 4.0;
-    return static_cast<int>(std::ceil(kF * extent / feature));
+    for (const Eigen::Vector2f& ab : pattern) mix.add(classify(cell.a + cell.h * ab.x(), cell.b + cell.h * ab.y()), w);
   }
 
   bool neighbour_edge(int ex, int ey, int uw, int uh) const {
@@ -523,34 +594,36 @@ class Rasteriser {
            (ey + 1 < uh && edge[i + static_cast<std::size_t>(uw)]);
   }
 
-  // A feature's vertex can poke into a pixel through one side without covering a corner; the
-  // neighbour then holds an edge. Side midpoints and the centre catch all but slivers < 1/2 px.
-  bool midpoints_agree(const std::vector<int>& cand, const std::vector<PixelMap>& maps, std::uint16_t c) const {
+  // A feature's vertex can poke into a cell through one side without covering a corner; the
+  // neighbour then holds an edge. Side midpoints and the centre catch all but slivers < 1/2 cell.
+  bool midpoints_agree(const Cell& cell, std::uint16_t c) const {
     static constexpr double kPts[5][2] = {{0.5, 0.0}, {0.0, 0.5}, {1.0, 0.5}, {0.5, 1.0}, {0.5, 0.5}};
     for (const auto& pt : kPts) {
-      if (classify(cand, maps, pt[0], pt[1]) != c) return false;
+      const Eigen::Vector2d q = cell.at(pt[0], pt[1]);
+      if (classify(q.x(), q.y()) != c) return false;
     }
     return true;
   }
 
-  std::uint16_t classify(const std::vector<int>& cand, const std::vector<PixelMap>& maps, double a,
-                         double b) const {
-    if (cand.size() == 1) {  // the common case, without the depth test
-      const PixelMap& m = maps[cand[0]];
+  // Class (0 = background, else landmark and ink) at pixel-local point (a, b) of the current pixel:
+  // the nearest landmark hit among the candidates.
+  std::uint16_t classify(double a, double b) const {
+    if (cand_.size() == 1) {  // the common case, without the depth test
+      const PixelMap& m = maps_[cand_[0]];
       const double w = m.w(a, b);
       if (!(w > 0.0)) return 0;
       const double iw = 1.0 / w;
-      const auto ink = lm_[cand[0]].pattern->ink(m.x(a, b) * iw, m.y(a, b) * iw); ++g_evals[1];
-      return ink == marker::Pattern::Ink::Outside ? 0 : class_of(lm_[cand[0]].scene_index, ink);
+      const auto ink = lm_[cand_[0]].pattern->ink(m.x(a, b) * iw, m.y(a, b) * iw);
+      return ink == marker::Pattern::Ink::Outside ? 0 : class_of(lm_[cand_[0]].scene_index, ink);
     }
     double best = 0.0;
     std::uint16_t cls = 0;
-    for (int k : cand) {
-      const PixelMap& m = maps[k];
+    for (int k : cand_) {
+      const PixelMap& m = maps_[k];
       const double w = m.w(a, b);
       if (!(w > best)) continue;
       const double iw = 1.0 / w;
-      const auto ink = lm_[k].pattern->ink(m.x(a, b) * iw, m.y(a, b) * iw); ++g_evals[1];
+      const auto ink = lm_[k].pattern->ink(m.x(a, b) * iw, m.y(a, b) * iw);
       if (ink == marker::Pattern::Ink::Outside) continue;
       best = w;
       cls = class_of(lm_[k].scene_index, ink);
@@ -569,10 +642,16 @@ class Rasteriser {
     return bank[variant];
   }
 
+  static constexpr int kMaxCells = 8;              // beyond: plain supersampling of the pixel
+  static constexpr double kSamplesPerFeature = 4;  // samples per axis across the finest feature
+
   const Lattice& lat_;
   std::vector<Prepared>& lm_;
   const RenderOptions& opt_;
   Workspace& ws_;
+  std::vector<PixelMap> maps_;  // per landmark, valid for the candidates of the current pixel
+  std::vector<int> cand_;       // landmarks whose box holds the current pixel
+  Eigen::Vector2i pixel_{0, 0};
   std::size_t cur_ = 0;  // lattice index of the current pixel's top-left corner
   std::vector<std::vector<std::span<const Eigen::Vector2f>>> patterns_;
 };

@@ -40,7 +40,8 @@ inline Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
 
 // URDF / ROS fixed-axis roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll).
 inline Eigen::Matrix3d rotation_from_rpy(double roll, double pitch, double yaw) {
-  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
           Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
       .toRotationMatrix();
 }
@@ -77,7 +78,8 @@ class JsonChecker {
     auto it = obj.find(key);
     return it == obj.end() ? nullptr : &*it;
   }
-  void only_keys(const nlohmann::json& obj, const std::string& path, std::initializer_list<const char*> keys) const {
+  void only_keys(const nlohmann::json& obj, const std::string& path,
+                 std::initializer_list<const char*> keys) const {
     for (auto it = obj.begin(); it != obj.end(); ++it) {
       bool known = false;
       for (const char* k : keys) known = known || it.key() == k;
@@ -97,8 +99,9 @@ class JsonChecker {
   long long integer(const nlohmann::json& v, const std::string& path, long long lo, long long hi) const {
     if (!v.is_number_integer()) fail(path, "expected an integer, " + got(v));
     const long long i = v.get<long long>();
-    if (i < lo || i > hi) fail(path, "expected an integer in " + std::to_string(lo) + ".." + std::to_string(hi) +
-                                         ", got " + std::to_string(i));
+    if (i < lo || i > hi)
+      fail(path, "expected an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got " +
+                     std::to_string(i));
     return i;
   }
   std::string string(const nlohmann::json& v, const std::string& path) const {
@@ -109,8 +112,9 @@ class JsonChecker {
                               std::size_t max_size) const {
     if (!v.is_array()) fail(path, "expected an array, " + got(v));
     if (v.size() < min_size || v.size() > max_size) {
-      const std::string want = min_size == max_size ? std::to_string(min_size)
-                                                    : std::to_string(min_size) + ".." + std::to_string(max_size);
+      const std::string want = min_size == max_size
+                                   ? std::to_string(min_size)
+                                   : std::to_string(min_size) + ".." + std::to_string(max_size);
       fail(path, "expected an array of " + want + " elements, got " + std::to_string(v.size()));
     }
     return v;
@@ -119,7 +123,8 @@ class JsonChecker {
   Eigen::Matrix<double, N, 1> vector(const nlohmann::json& v, const std::string& path) const {
     array(v, path, N, N);
     Eigen::Matrix<double, N, 1> out;
-    for (int i = 0; i < N; ++i) out[i] = number(v[static_cast<std::size_t>(i)], path + "/" + std::to_string(i));
+    for (int i = 0; i < N; ++i)
+      out[i] = number(v[static_cast<std::size_t>(i)], path + "/" + std::to_string(i));
     return out;
   }
 

@@ -28,7 +28,8 @@ struct Rect {
   Eigen::Vector2d v() const { return {-u.y(), u.x()}; }
   bool contains(const Eigen::Vector2d& p) const {
     const Eigen::Vector2d d = p - c;
-    return std::abs(d.dot(u)) <= half_u + kInsideTolerance && std::abs(d.dot(v())) <= half_v + kInsideTolerance;
+    return std::abs(d.dot(u)) <= half_u + kInsideTolerance &&
+           std::abs(d.dot(v())) <= half_v + kInsideTolerance;
   }
   // Axis-aligned bounding box (min, max).
   std::pair<Eigen::Vector2d, Eigen::Vector2d> bounds() const {
@@ -37,7 +38,9 @@ struct Rect {
   }
 };
 
-std::string item_name(const payload::NavItem& item) { return std::string(1, item.kind) + std::to_string(item.number); }
+std::string item_name(const payload::NavItem& item) {
+  return std::string(1, item.kind) + std::to_string(item.number);
+}
 
 std::string metres(double v) {
   std::ostringstream s;
@@ -68,8 +71,10 @@ class Painter {
     auto [lo, hi] = r.bounds();
     const int ix0 = std::max(0, static_cast<int>(std::floor((lo.x() - g_.origin.x()) / g_.resolution)) - 1);
     const int iy0 = std::max(0, static_cast<int>(std::floor((lo.y() - g_.origin.y()) / g_.resolution)) - 1);
-    const int ix1 = std::min(g_.width - 1, static_cast<int>(std::floor((hi.x() - g_.origin.x()) / g_.resolution)) + 1);
-    const int iy1 = std::min(g_.height - 1, static_cast<int>(std::floor((hi.y() - g_.origin.y()) / g_.resolution)) + 1);
+    const int ix1 =
+        std::min(g_.width - 1, static_cast<int>(std::floor((hi.x() - g_.origin.x()) / g_.resolution)) + 1);
+    const int iy1 =
+        std::min(g_.height - 1, static_cast<int>(std::floor((hi.y() - g_.origin.y()) / g_.resolution)) + 1);
     std::size_t n = 0;
     for (int iy = iy0; iy <= iy1; ++iy) {
       for (int ix = ix0; ix <= ix1; ++ix) {
@@ -104,11 +109,16 @@ Occupancy occupancy(Cell cell) {
 
 const char* to_string(Cell cell) {
   switch (cell) {
-    case Cell::Unknown: return "unknown";
-    case Cell::Free: return "free";
-    case Cell::Wall: return "wall";
-    case Cell::Door: return "door";
-    case Cell::Object: return "object";
+    case Cell::Unknown:
+      return "unknown";
+    case Cell::Free:
+      return "free";
+    case Cell::Wall:
+      return "wall";
+    case Cell::Door:
+      return "door";
+    case Cell::Object:
+      return "object";
   }
   return "?";
 }
@@ -117,8 +127,8 @@ std::string GridOptions::validate() const {
   if (!(resolution > 0) || !(resolution <= 10.0)) return "resolution must be in (0, 10] m";
   if (!(wall_thickness >= resolution) || !std::isfinite(wall_thickness)) {
     // Thinner walls can fall between cell centres and leave holes a planner would drive through.
-    return "wall_thickness (" + detail::format_double(wall_thickness) + " m) must be at least the resolution (" +
-           detail::format_double(resolution) + " m)";
+    return "wall_thickness (" + detail::format_double(wall_thickness) +
+           " m) must be at least the resolution (" + detail::format_double(resolution) + " m)";
   }
   if (border_cells < 0 || border_cells > 1000) return "border_cells must be in 0..1000";
   return {};
@@ -146,9 +156,15 @@ OccupancyGrid::Counts OccupancyGrid::counts() const {
   Counts c;
   for (Cell cell : cells) {
     switch (occupancy(cell)) {
-      case Occupancy::Free: ++c.free; break;
-      case Occupancy::Occupied: ++c.occupied; break;
-      case Occupancy::Unknown: ++c.unknown; break;
+      case Occupancy::Free:
+        ++c.free;
+        break;
+      case Occupancy::Occupied:
+        ++c.occupied;
+        break;
+      case Occupancy::Unknown:
+        ++c.unknown;
+        break;
     }
   }
   return c;
@@ -157,8 +173,8 @@ OccupancyGrid::Counts OccupancyGrid::counts() const {
 GridResult build_grid(const payload::NavigationLandmark& room, const GridOptions& options) {
   if (auto why = options.validate(); !why.empty()) throw Error("grid options: " + why);
   if (room.room_length_cm <= 0 || room.room_width_cm <= 0) {
-    throw Error("room size " + std::to_string(room.room_length_cm) + "x" + std::to_string(room.room_width_cm) +
-                " cm: both must be > 0");
+    throw Error("room size " + std::to_string(room.room_length_cm) + "x" +
+                std::to_string(room.room_width_cm) + " cm: both must be > 0");
   }
   const double t = options.wall_thickness;
   GridResult out;
@@ -211,8 +227,9 @@ GridResult build_grid(const payload::NavigationLandmark& room, const GridOptions
       }
     }
     if (!std::isfinite(best)) {
-      out.warnings.push_back("door " + item_name(item) + " at (" + metres(centre.x()) + ", " + metres(centre.y()) +
-                             ") m lies on no wall parallel to its " + (north_south ? "north-south" : "east-west") +
+      out.warnings.push_back("door " + item_name(item) + " at (" + metres(centre.x()) + ", " +
+                             metres(centre.y()) + ") m lies on no wall parallel to its " +
+                             (north_south ? "north-south" : "east-west") +
                              " opening: the opening is cut at the door centre");
     }
     doors.emplace_back(&item, r);
@@ -290,9 +307,15 @@ std::string to_pgm(const OccupancyGrid& grid) {
   for (int iy = grid.height - 1; iy >= 0; --iy) {  // the first row is the north edge
     for (int ix = 0; ix < grid.width; ++ix) {
       switch (grid.occupancy_at(ix, iy)) {
-        case Occupancy::Free: bytes.push_back(static_cast<char>(254)); break;
-        case Occupancy::Occupied: bytes.push_back(static_cast<char>(0)); break;
-        case Occupancy::Unknown: bytes.push_back(static_cast<char>(205)); break;
+        case Occupancy::Free:
+          bytes.push_back(static_cast<char>(254));
+          break;
+        case Occupancy::Occupied:
+          bytes.push_back(static_cast<char>(0));
+          break;
+        case Occupancy::Unknown:
+          bytes.push_back(static_cast<char>(205));
+          break;
       }
     }
   }
@@ -326,16 +349,22 @@ std::string PreviewOptions::validate() const {
 std::vector<std::uint8_t> render_preview_png(const OccupancyGrid& grid, const PreviewOptions& preview) {
   if (auto why = preview.validate(); !why.empty()) throw Error("preview options: " + why);
   if (grid.width <= 0 || grid.height <= 0) throw Error("preview of an empty grid");
-  const int k = preview.pixels_per_cell > 0
-                    ? preview.pixels_per_cell
-                    : std::clamp(static_cast<int>(std::lround(600.0 / std::max(grid.width, grid.height))), 1, 16);
+  const int k =
+      preview.pixels_per_cell > 0
+          ? preview.pixels_per_cell
+          : std::clamp(static_cast<int>(std::lround(600.0 / std::max(grid.width, grid.height))), 1, 16);
   const auto colour = [](Cell c) {
     switch (c) {
-      case Cell::Free: return cv::Scalar(255, 255, 255);
-      case Cell::Wall: return cv::Scalar(50, 50, 50);
-      case Cell::Door: return cv::Scalar(80, 180, 60);   // green (BGR)
-      case Cell::Object: return cv::Scalar(0, 140, 255);  // orange
-      case Cell::Unknown: break;
+      case Cell::Free:
+        return cv::Scalar(255, 255, 255);
+      case Cell::Wall:
+        return cv::Scalar(50, 50, 50);
+      case Cell::Door:
+        return cv::Scalar(80, 180, 60);  // green (BGR)
+      case Cell::Object:
+        return cv::Scalar(0, 140, 255);  // orange
+      case Cell::Unknown:
+        break;
     }
     return cv::Scalar(160, 160, 160);
   };
@@ -351,7 +380,8 @@ std::vector<std::uint8_t> render_preview_png(const OccupancyGrid& grid, const Pr
   const auto px = [&](const Eigen::Vector2d& p) {
     const double u = (p.x() - grid.origin.x()) / grid.resolution * k - 0.5;
     const double v = (grid.origin.y() + grid.height * grid.resolution - p.y()) / grid.resolution * k - 0.5;
-    return cv::Point(static_cast<int>(std::lround(u * (1 << kShift))), static_cast<int>(std::lround(v * (1 << kShift))));
+    return cv::Point(static_cast<int>(std::lround(u * (1 << kShift))),
+                     static_cast<int>(std::lround(v * (1 << kShift))));
   };
   const auto length_px = [&](double metres, int min_px) {
     return std::max(min_px, static_cast<int>(std::lround(metres / grid.resolution * k))) << kShift;
@@ -362,6 +392,9 @@ std::vector<std::uint8_t> render_preview_png(const OccupancyGrid& grid, const Pr
     const cv::Size size = cv::getTextSize(label.text, cv::FONT_HERSHEY_SIMPLEX, font, 1, &baseline);
     cv::Point at = px(label.position);
     at = cv::Point((at.x >> kShift) - size.width / 2, (at.y >> kShift) + size.height / 2);
+    // Keep labels of items on the map's edge (doors in boundary walls) inside the image.
+    at.x = std::clamp(at.x, 1, std::max(1, img.cols - size.width - 1));
+    at.y = std::clamp(at.y, size.height + 1, std::max(size.height + 1, img.rows - baseline - 1));
     cv::putText(img, label.text, at, cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   }
   if (preview.map_T_landmark) {
@@ -372,7 +405,8 @@ std::vector<std::uint8_t> render_preview_png(const OccupancyGrid& grid, const Pr
     cv::circle(img, px(p), length_px(0.08, 3), red, cv::FILLED, cv::LINE_AA, kShift);
     const Eigen::Vector2d dir(z.x(), z.y());
     if (dir.norm() > 0.1) {
-      cv::arrowedLine(img, px(p), px(p + 0.4 * dir.normalized()), red, std::max(2, k / 3), cv::LINE_AA, kShift, 0.3);
+      cv::arrowedLine(img, px(p), px(p + 0.4 * dir.normalized()), red, std::max(2, k / 3), cv::LINE_AA,
+                      kShift, 0.3);
     }
   }
   if (preview.robot) {
@@ -387,7 +421,8 @@ std::vector<std::uint8_t> render_preview_png(const OccupancyGrid& grid, const Pr
   return png;
 }
 
-MapFiles write_map(const OccupancyGrid& grid, const std::filesystem::path& stem, const PreviewOptions& preview) {
+MapFiles write_map(const OccupancyGrid& grid, const std::filesystem::path& stem,
+                   const PreviewOptions& preview) {
   const MapFiles files = map_files(stem);
   const std::vector<std::uint8_t> png = render_preview_png(grid, preview);
   write_file_atomic(files.pgm, to_pgm(grid));

@@ -27,7 +27,8 @@ Eigen::Isometry3d to_isometry(const FloorPose& pose, double z) {
 // ---------------------------------------------------------------- placement item
 Eigen::Isometry3d placement_pose(const payload::NavItem& item) {
   if (item.item_kind() != payload::ItemKind::Placement) {
-    throw Error(std::string("item '") + item.kind + std::to_string(item.number) + "' is not a placement item 'P'");
+    throw Error(std::string("item '") + item.kind + std::to_string(item.number) +
+                "' is not a placement item 'P'");
   }
   const double facing = deg2rad(item.values[3]);
   const Eigen::Vector3d z_o(std::cos(facing), std::sin(facing), 0.0);
@@ -55,7 +56,8 @@ std::string FloorCheckOptions::validate() const {
   return {};
 }
 
-RobotPose robot_pose_from_landmark(const Eigen::Isometry3d& map_T_landmark, const Eigen::Isometry3d& robot_T_landmark,
+RobotPose robot_pose_from_landmark(const Eigen::Isometry3d& map_T_landmark,
+                                   const Eigen::Isometry3d& robot_T_landmark,
                                    const FloorCheckOptions& options) {
   if (auto why = options.validate(); !why.empty()) throw Error("floor check options: " + why);
   RobotPose out;

@@ -35,8 +35,9 @@ std::optional<payload::ObjectLandmark> object_payload(std::string_view text, con
   auto parsed = payload::parse(text);
   if (!parsed) throw Error(where + ": " + field + "payload " + parsed.error.to_string());
   if (auto* object = std::get_if<payload::ObjectLandmark>(&*parsed.value)) return *object;
-  out.warnings.push_back(where + ": navigation payload skipped (the semantic map holds object landmarks; "
-                                 "use `qrlandmark map grid` for a room)");
+  out.warnings.push_back(where +
+                         ": navigation payload skipped (the semantic map holds object landmarks; "
+                         "use `qrlandmark map grid` for a room)");
   return std::nullopt;
 }
 
@@ -52,14 +53,16 @@ ReadingsFile parse_readings(std::string_view text, const std::string& source) {
     if (blank(line)) continue;
     const std::string where = source + ":" + std::to_string(number);
     if (!json_lines) {
-      if (auto object = object_payload(line, where, "", out)) out.readings.push_back({*object, {}, {}, {}, where});
+      if (auto object = object_payload(line, where, "", out))
+        out.readings.push_back({*object, {}, {}, {}, where});
       continue;
     }
     json j;
     try {
       j = json::parse(line);
     } catch (const json::parse_error& e) {
-      throw Error(where + ": JSON syntax error at byte " + std::to_string(e.byte) + " of the line: " + e.what());
+      throw Error(where + ": JSON syntax error at byte " + std::to_string(e.byte) +
+                  " of the line: " + e.what());
     }
     const detail::JsonChecker c(where);
     c.object(j, "");
@@ -98,7 +101,8 @@ ReadingsFile parse_readings(std::string_view text, const std::string& source) {
       if (a.covariance && b.covariance) {
         r.covariance = compose({a.pose, *a.covariance}, {b.pose, *b.covariance}).covariance;
       } else if (a.covariance || b.covariance) {
-        out.warnings.push_back(where + ": covariance ignored: map_T_robot and robot_T_landmark both need one");
+        out.warnings.push_back(where +
+                               ": covariance ignored: map_T_robot and robot_T_landmark both need one");
       }
     }
     out.readings.push_back(std::move(r));
@@ -106,6 +110,8 @@ ReadingsFile parse_readings(std::string_view text, const std::string& source) {
   return out;
 }
 
-ReadingsFile read_readings(const std::filesystem::path& path) { return parse_readings(read_file(path), path.string()); }
+ReadingsFile read_readings(const std::filesystem::path& path) {
+  return parse_readings(read_file(path), path.string());
+}
 
 }  // namespace qrl::map

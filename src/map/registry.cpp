@@ -27,11 +27,16 @@ class YamlChecker {
 
   static std::string kind(const YAML::Node& n) {
     switch (n.Type()) {
-      case YAML::NodeType::Map: return "a mapping";
-      case YAML::NodeType::Sequence: return "a sequence";
-      case YAML::NodeType::Scalar: return "the scalar '" + n.Scalar() + "'";
-      case YAML::NodeType::Null: return "null";
-      case YAML::NodeType::Undefined: break;
+      case YAML::NodeType::Map:
+        return "a mapping";
+      case YAML::NodeType::Sequence:
+        return "a sequence";
+      case YAML::NodeType::Scalar:
+        return "the scalar '" + n.Scalar() + "'";
+      case YAML::NodeType::Null:
+        return "null";
+      case YAML::NodeType::Undefined:
+        break;
     }
     return "nothing";
   }
@@ -44,7 +49,8 @@ class YamlChecker {
     if (!v) fail(m, path, std::string("missing key '") + key + "'");
     return v;
   }
-  void only_keys(const YAML::Node& m, const std::string& path, std::initializer_list<const char*> keys) const {
+  void only_keys(const YAML::Node& m, const std::string& path,
+                 std::initializer_list<const char*> keys) const {
     for (auto it = m.begin(); it != m.end(); ++it) {
       const std::string k = it->first.IsScalar() ? it->first.Scalar() : std::string();
       bool known = false;
@@ -65,7 +71,8 @@ class YamlChecker {
   }
   long long integer(const YAML::Node& n, const std::string& path) const {
     long long v = 0;
-    if (!n.IsScalar() || !YAML::convert<long long>::decode(n, v)) fail(n, path, "expected an integer, got " + kind(n));
+    if (!n.IsScalar() || !YAML::convert<long long>::decode(n, v))
+      fail(n, path, "expected an integer, got " + kind(n));
     return v;
   }
   std::string string(const YAML::Node& n, const std::string& path) const {
@@ -73,7 +80,8 @@ class YamlChecker {
     return n.Scalar();
   }
   std::vector<double> numbers(const YAML::Node& n, const std::string& path, std::size_t size) const {
-    if (!n.IsSequence()) fail(n, path, "expected a sequence of " + std::to_string(size) + " numbers, got " + kind(n));
+    if (!n.IsSequence())
+      fail(n, path, "expected a sequence of " + std::to_string(size) + " numbers, got " + kind(n));
     if (n.size() != size) {
       fail(n, path, "expected " + std::to_string(size) + " numbers, got " + std::to_string(n.size()));
     }
@@ -99,7 +107,8 @@ PoseJson read_pose(const YamlChecker& c, const YAML::Node& n, const std::string&
     const auto q = c.numbers(quat, path + ".quat", 4);
     Eigen::Quaterniond qq(q[3], q[0], q[1], q[2]);
     if (std::abs(qq.norm() - 1.0) > kQuaternionNormTolerance) {
-      c.fail(quat, path + ".quat", "norm " + detail::format_double(qq.norm()) + " is not 1 (order x, y, z, w)");
+      c.fail(quat, path + ".quat",
+             "norm " + detail::format_double(qq.norm()) + " is not 1 (order x, y, z, w)");
     }
     T.linear() = qq.normalized().toRotationMatrix();
   } else {
@@ -155,14 +164,16 @@ Registry parse_registry(std::string_view yaml_text, const std::string& source) {
     root = YAML::Load(std::string(yaml_text));
   } catch (const YAML::Exception& e) {
     std::string where = source;
-    if (e.mark.line >= 0) where += ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1);
+    if (e.mark.line >= 0)
+      where += ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1);
     throw Error(where + ": YAML syntax error: " + e.msg);
   }
   const YamlChecker c(source);
   c.map(root, "");
   c.only_keys(root, "", {"version", "frame", "landmarks"});
   const YAML::Node version = c.require(root, "", "version");
-  if (c.integer(version, "version") != 1) c.fail(version, "version", "unsupported version (this reader knows 1)");
+  if (c.integer(version, "version") != 1)
+    c.fail(version, "version", "unsupported version (this reader knows 1)");
   Registry reg;
   if (const YAML::Node frame = root["frame"]) {
     reg.frame = c.string(frame, "frame");
@@ -183,8 +194,9 @@ Registry parse_registry(std::string_view yaml_text, const std::string& source) {
     e.id = static_cast<int>(idv);
     for (std::size_t j = 0; j < reg.landmarks.size(); ++j) {
       if (reg.landmarks[j].id == e.id) {
-        c.fail(id, path + ".id", "duplicate id " + std::to_string(e.id) + " (also at line " +
-                                     std::to_string(reg.landmarks[j].line) + ")");
+        c.fail(id, path + ".id",
+               "duplicate id " + std::to_string(e.id) + " (also at line " +
+                   std::to_string(reg.landmarks[j].line) + ")");
       }
     }
     const YAML::Node kind = c.require(n, path, "kind");
@@ -205,7 +217,9 @@ Registry parse_registry(std::string_view yaml_text, const std::string& source) {
   return reg;
 }
 
-Registry read_registry(const std::filesystem::path& path) { return parse_registry(read_file(path), path.string()); }
+Registry read_registry(const std::filesystem::path& path) {
+  return parse_registry(read_file(path), path.string());
+}
 
 std::string to_yaml(const Registry& registry) {
   if (auto why = registry.validate(); !why.empty()) throw Error("registry: " + why);

@@ -29,7 +29,8 @@ std::string join(const std::array<std::string, 3>& slots) {
 }
 
 std::string size_text(const payload::ObjectLandmark& o) {
-  return std::to_string(o.length_cm) + "x" + std::to_string(o.width_cm) + "x" + std::to_string(o.height_cm) + " cm";
+  return std::to_string(o.length_cm) + "x" + std::to_string(o.width_cm) + "x" + std::to_string(o.height_cm) +
+         " cm";
 }
 
 std::string fixed(double v, int digits) {
@@ -53,7 +54,8 @@ json slots_to_json(const std::array<std::string, 3>& slots) {
   return a;
 }
 
-std::array<std::string, 3> slots_from_json(const detail::JsonChecker& c, const json& v, const std::string& path) {
+std::array<std::string, 3> slots_from_json(const detail::JsonChecker& c, const json& v,
+                                           const std::string& path) {
   c.array(v, path, 0, 3);
   std::array<std::string, 3> out;
   for (std::size_t i = 0; i < v.size(); ++i) out[i] = c.string(v[i], path + "/" + std::to_string(i));
@@ -85,7 +87,8 @@ int centimetres(const detail::JsonChecker& c, const json& v, const std::string& 
 }  // namespace
 
 // ---------------------------------------------------------------- approach pose
-std::optional<FloorPose> approach_pose(const Eigen::Isometry3d& map_T_landmark, double distance, double max_tilt) {
+std::optional<FloorPose> approach_pose(const Eigen::Isometry3d& map_T_landmark, double distance,
+                                       double max_tilt) {
   const Eigen::Vector3d z = map_T_landmark.linear().col(2);
   const double horizontal = std::hypot(z.x(), z.y());
   if (horizontal < 1e-12 || std::atan2(std::abs(z.z()), horizontal) > max_tilt) return std::nullopt;
@@ -99,19 +102,26 @@ Eigen::Vector3d SemanticEntry::size_m() const {
 }
 
 std::string MergeOptions::validate() const {
-  if (!(approach_distance >= 0) || !std::isfinite(approach_distance)) return "approach_distance must be >= 0 (m)";
-  if (!(max_approach_tilt >= 0) || !(max_approach_tilt <= kPi / 2)) return "max_approach_tilt must be in [0, pi/2]";
-  if (!(position_tolerance > 0) || !std::isfinite(position_tolerance)) return "position_tolerance must be > 0 (m)";
+  if (!(approach_distance >= 0) || !std::isfinite(approach_distance))
+    return "approach_distance must be >= 0 (m)";
+  if (!(max_approach_tilt >= 0) || !(max_approach_tilt <= kPi / 2))
+    return "max_approach_tilt must be in [0, pi/2]";
+  if (!(position_tolerance > 0) || !std::isfinite(position_tolerance))
+    return "position_tolerance must be > 0 (m)";
   if (!(angle_tolerance > 0) || !(angle_tolerance <= kPi)) return "angle_tolerance must be in (0, pi] (rad)";
   return {};
 }
 
 const char* to_string(MergeOutcome outcome) {
   switch (outcome) {
-    case MergeOutcome::Added: return "added";
-    case MergeOutcome::Updated: return "updated";
-    case MergeOutcome::Duplicate: return "duplicate";
-    case MergeOutcome::Conflict: return "conflict";
+    case MergeOutcome::Added:
+      return "added";
+    case MergeOutcome::Updated:
+      return "updated";
+    case MergeOutcome::Duplicate:
+      return "duplicate";
+    case MergeOutcome::Conflict:
+      return "conflict";
   }
   return "?";
 }
@@ -137,7 +147,8 @@ MergeResult SemanticMap::merge(const ObjectReading& r, double now, const MergeOp
   if (auto why = options.validate(); !why.empty()) throw Error("merge options: " + why);
   if (r.covariance && !r.map_T_landmark) throw Error("reading " + r.source + ": a covariance without a pose");
   if (r.covariance) {
-    if (auto why = validate_covariance(*r.covariance); !why.empty()) throw Error("reading " + r.source + ": " + why);
+    if (auto why = validate_covariance(*r.covariance); !why.empty())
+      throw Error("reading " + r.source + ": " + why);
   }
   if (r.stamp && !std::isfinite(*r.stamp)) throw Error("reading " + r.source + ": stamp is not finite");
   const double when = r.stamp.value_or(now);
@@ -166,27 +177,31 @@ MergeResult SemanticMap::merge(const ObjectReading& r, double now, const MergeOp
   // Fields: any difference is a conflict; the stored entry stays as it is.
   MergeResult result{MergeOutcome::Conflict, {}};
   const auto conflict = [&](const char* field, std::string stored, std::string read, std::string message) {
-    result.conflicts.push_back({e.object.id, e.object.name, field, std::move(stored), std::move(read), r.stamp,
-                                r.source, std::move(message)});
+    result.conflicts.push_back({e.object.id, e.object.name, field, std::move(stored), std::move(read),
+                                r.stamp, r.source, std::move(message)});
   };
   const std::string who = "id " + std::to_string(o.id) + " ('" + e.object.name + "')";
   if (o.name != e.object.name) {
     conflict("name", e.object.name, o.name, who + ": read name '" + o.name + "'");
   }
-  if (o.length_cm != e.object.length_cm || o.width_cm != e.object.width_cm || o.height_cm != e.object.height_cm) {
-    conflict("size", size_text(e.object), size_text(o), who + ": read size " + size_text(o) + ", stored " +
-                                                             size_text(e.object));
+  if (o.length_cm != e.object.length_cm || o.width_cm != e.object.width_cm ||
+      o.height_cm != e.object.height_cm) {
+    conflict("size", size_text(e.object), size_text(o),
+             who + ": read size " + size_text(o) + ", stored " + size_text(e.object));
   }
   if (o.related != e.object.related) {
-    conflict("related", join(e.object.related), join(o.related),
-             who + ": read related objects '" + join(o.related) + "', stored '" + join(e.object.related) + "'");
+    conflict(
+        "related", join(e.object.related), join(o.related),
+        who + ": read related objects '" + join(o.related) + "', stored '" + join(e.object.related) + "'");
   }
   if (o.room != e.object.room) {
-    conflict("room", e.object.room, o.room, who + ": read room '" + o.room + "', stored '" + e.object.room + "'");
+    conflict("room", e.object.room, o.room,
+             who + ": read room '" + o.room + "', stored '" + e.object.room + "'");
   }
   if (o.attributes != e.object.attributes) {
-    conflict("attributes", join(e.object.attributes), join(o.attributes),
-             who + ": read attributes '" + join(o.attributes) + "', stored '" + join(e.object.attributes) + "'");
+    conflict(
+        "attributes", join(e.object.attributes), join(o.attributes),
+        who + ": read attributes '" + join(o.attributes) + "', stored '" + join(e.object.attributes) + "'");
   }
   const bool duplicate = r.stamp && std::binary_search(e.stamps.begin(), e.stamps.end(), *r.stamp);
   if (result.conflicts.empty() && duplicate) return {MergeOutcome::Duplicate, {}};
@@ -284,7 +299,8 @@ PoseJson parse_pose_json(const json& v, const std::string& source, const std::st
     c.array(*cov, path + "/covariance", 36, 36);
     Matrix6d C;
     for (int i = 0; i < 36; ++i) {
-      C(i / 6, i % 6) = c.number((*cov)[static_cast<std::size_t>(i)], path + "/covariance/" + std::to_string(i));
+      C(i / 6, i % 6) =
+          c.number((*cov)[static_cast<std::size_t>(i)], path + "/covariance/" + std::to_string(i));
     }
     if (auto why = validate_covariance(C); !why.empty()) c.fail(path + "/covariance", why);
     out.covariance = C;
@@ -297,7 +313,8 @@ json to_json(const SemanticEntry& e) {
   json j;
   j["id"] = o.id;
   j["name"] = o.name;
-  j["size"] = {{"length", o.length_cm / 100.0}, {"width", o.width_cm / 100.0}, {"height", o.height_cm / 100.0}};
+  j["size"] = {
+      {"length", o.length_cm / 100.0}, {"width", o.width_cm / 100.0}, {"height", o.height_cm / 100.0}};
   j["related"] = slots_to_json(o.related);
   j["room"] = o.room;
   j["attributes"] = slots_to_json(o.attributes);
@@ -322,7 +339,11 @@ json SemanticMap::to_json() const {
     j["message"] = c.message;
     conflicts.push_back(j);
   }
-  return {{"format", kFormat}, {"version", kVersion}, {"frame", "map"}, {"objects", objects}, {"conflicts", conflicts}};
+  return {{"format", kFormat},
+          {"version", kVersion},
+          {"frame", "map"},
+          {"objects", objects},
+          {"conflicts", conflicts}};
 }
 
 SemanticMap SemanticMap::from_json(const json& j, const std::string& source) {
@@ -342,14 +363,15 @@ SemanticMap SemanticMap::from_json(const json& j, const std::string& source) {
   for (std::size_t i = 0; i < objects.size(); ++i) {
     const std::string p = "/objects/" + std::to_string(i);
     const json& v = c.object(objects[i], p);
-    c.only_keys(v, p, {"id", "name", "size", "related", "room", "attributes", "map_T_landmark", "pose_readings",
-                       "approach", "seen"});
+    c.only_keys(v, p,
+                {"id", "name", "size", "related", "room", "attributes", "map_T_landmark", "pose_readings",
+                 "approach", "seen"});
     SemanticEntry e;
     payload::ObjectLandmark& o = e.object;
     o.id = static_cast<int>(c.integer(c.require(v, p, "id"), p + "/id", 0, 999));
     if (!map.objects_.empty() && map.objects_.back().object.id >= o.id) {
-      c.fail(p + "/id", "ids must be unique and ascending (after " + std::to_string(map.objects_.back().object.id) +
-                            ")");
+      c.fail(p + "/id", "ids must be unique and ascending (after " +
+                            std::to_string(map.objects_.back().object.id) + ")");
     }
     o.name = c.string(c.require(v, p, "name"), p + "/name");
     const json& size = c.object(c.require(v, p, "size"), p + "/size");
@@ -363,7 +385,8 @@ SemanticMap SemanticMap::from_json(const json& j, const std::string& source) {
     // The payload encoder is the one authority on what a field may hold.
     const auto encoded = payload::encode(o);
     if (!encoded) c.fail(p + field_to_pointer(encoded.error.field), encoded.error.message);
-    if (!encoded.value->warnings.empty()) c.fail(p, encoded.value->warnings.front() + " (must fit its field)");
+    if (!encoded.value->warnings.empty())
+      c.fail(p, encoded.value->warnings.front() + " (must fit its field)");
 
     const json& pose = c.require(v, p, "map_T_landmark");
     if (!pose.is_null()) {
@@ -371,7 +394,8 @@ SemanticMap SemanticMap::from_json(const json& j, const std::string& source) {
       e.map_T_landmark = pj.pose;
       e.covariance = pj.covariance;
     }
-    e.pose_readings = static_cast<int>(c.integer(c.require(v, p, "pose_readings"), p + "/pose_readings", 0, INT_MAX));
+    e.pose_readings =
+        static_cast<int>(c.integer(c.require(v, p, "pose_readings"), p + "/pose_readings", 0, INT_MAX));
     if ((e.pose_readings > 0) != e.map_T_landmark.has_value()) {
       c.fail(p + "/pose_readings", "must be > 0 exactly when map_T_landmark is not null");
     }
@@ -398,8 +422,10 @@ SemanticMap SemanticMap::from_json(const json& j, const std::string& source) {
     c.array(stamps, sp + "/stamps", 0, static_cast<std::size_t>(e.times_seen));
     for (std::size_t k = 0; k < stamps.size(); ++k) {
       const double s = c.number(stamps[k], sp + "/stamps/" + std::to_string(k));
-      if (!e.stamps.empty() && s <= e.stamps.back()) c.fail(sp + "/stamps/" + std::to_string(k), "must be ascending");
-      if (s < e.first_seen || s > e.last_seen) c.fail(sp + "/stamps/" + std::to_string(k), "outside [first, last]");
+      if (!e.stamps.empty() && s <= e.stamps.back())
+        c.fail(sp + "/stamps/" + std::to_string(k), "must be ascending");
+      if (s < e.first_seen || s > e.last_seen)
+        c.fail(sp + "/stamps/" + std::to_string(k), "outside [first, last]");
       e.stamps.push_back(s);
     }
     map.objects_.push_back(std::move(e));

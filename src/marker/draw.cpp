@@ -1,5 +1,8 @@
 #include "draw.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include "qrlandmark/common.hpp"
 
 namespace qrl::marker::detail {
@@ -26,6 +29,12 @@ void draw_landmark(cairo_t* cr, const Pattern& pattern) {
   const Geometry& g = pattern.geometry();
   cairo_save(cr);
   cairo_set_antialias(cr, CAIRO_ANTIALIAS_DEFAULT);
+  // Arcs become Bezier curves (vectors) or chords (raster) within the tolerance, in device units.
+  // cairo's default, 0.1, is 0.1 mm in our SVG and would shave up to 25 grey levels off the circles'
+  // edge pixels in a PNG: keep within 1 micrometre and 0.005 device units.
+  double dx = 1e-6, dy = 0;
+  cairo_user_to_device_distance(cr, &dx, &dy);
+  cairo_set_tolerance(cr, std::min(0.005, std::hypot(dx, dy)));
 
   // Paper disc: white even where the sheet is not (a screen, a coloured backing).
   cairo_new_path(cr);

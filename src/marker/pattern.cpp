@@ -27,8 +27,8 @@ Pattern::Pattern(std::string_view payload_text, const Geometry& geometry, Rgb ri
 }
 
 PngGrid png_grid(const Geometry& geometry, double dpi) {
-  if (!std::isfinite(dpi) || dpi < 10 || dpi > 4800) {
-    throw UsageError("PNG resolution must be within 10 .. 4800 dpi (got " + std::to_string(dpi) + ")");
+  if (!std::isfinite(dpi) || dpi < 10 || dpi > 2400) {
+    throw UsageError("PNG resolution must be within 10 .. 2400 dpi (got " + std::to_string(dpi) + ")");
   }
   PngGrid grid;
   grid.pitch = 0.0254 / dpi;

@@ -51,11 +51,28 @@ bool dlt_homography(std::span<const Eigen::Vector2d> m, std::span<const Eigen::V
     A.block<1, 3>(r + 2, 0) = -y * Ph;
     A.block<1, 3>(r + 2, 3) = x * Ph;
   }
-  Eigen::JacobiSVD<Eigen::Matrix<double, Eigen::Dynamic, 9>> svd(A, Eigen::ComputeFullV);
-  *singular_values = svd.singularValues();
-  // h' is defined only if A has rank 8: 4 points in general position or more.
-  if (!((*singular_values)(7) > 1e-10 * (*singular_values)(0))) return false;
-  const Eigen::Matrix<double, 9, 1> h = svd.matrixV().col(8);
+  Eigen::Matrix<double, 9, 1> h;
+  if (singular_values == nullptr && n == 4) {
+    // 4 points: each A_i's third row is -(x row1 + y row2), so A's null space is that of its 8 first and
+    // second rows, exactly: the orthogonal complement of their span, from a rank-revealing QR. The same
+    // vector as the SVD's, without the cost of the 9x9 Jacobi sweeps.
+    Eigen::Matrix<double, 9, 8> At;
+    for (Eigen::Index i = 0; i < 4; ++i) {
+      At.col(2 * i) = A.row(3 * i).transpose();
+      At.col(2 * i + 1) = A.row(3 * i + 1).transpose();
+    }
+    const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 9, 8>> qr(At);
+    const double r0 = std::abs(qr.matrixQR()(0, 0)), r7 = std::abs(qr.matrixQR()(7, 7));
+    if (!(r7 > 1e-10 * r0)) return false;
+    h = qr.householderQ() * Eigen::Matrix<double, 9, 1>::Unit(8);
+  } else {
+    Eigen::JacobiSVD<Eigen::Matrix<double, Eigen::Dynamic, 9>> svd(A, Eigen::ComputeFullV);
+    const Eigen::Matrix<double, 9, 1> sv = svd.singularValues();
+    if (singular_values) *singular_values = sv;
+    // h' is defined only if A has rank 8: 4 points in general position or more.
+    if (!(sv(7) > 1e-10 * sv(0))) return false;
+    h = svd.matrixV().col(8);
+  }
   Eigen::Matrix3d Hn;
   Hn << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), h(8);
   *H = Tm.inverse() * Hn * TP;
@@ -89,10 +106,12 @@ HomographyPose from_homography(const PlaneObservations& obs, const HomographyOpt
   Eigen::Matrix3d Hp;
   const bool solved =
       detail::dlt_homography(m, obs.landmark_points, options.normalisation == Normalisation::Hartley, &Hp,
-                             &out.singular_values);
-  const auto& s = out.singular_values;
-  out.condition = s(7) > 0 ? s(0) / s(7) : std::numeric_limits<double>::infinity();
-  out.null_residual = s(7) > 0 ? s(8) / s(7) : 1.0;
+                             options.report_conditioning ? &out.singular_values : nullptr);
+  if (options.report_conditioning) {
+    const auto& s = out.singular_values;
+    out.condition = s(7) > 0 ? s(0) / s(7) : std::numeric_limits<double>::infinity();
+    out.null_residual = s(7) > 0 ? s(8) / s(7) : 1.0;
+  }
   if (!solved) {
     out.failure = "degenerate points: the homography is not determined (collinear or repeated points)";
     return out;

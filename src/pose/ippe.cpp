@@ -47,8 +47,7 @@ IppeResult ippe(const PlaneObservations& obs) {
     m[i] = (Kinv * Eigen::Vector3d(obs.image_px[i].x(), obs.image_px[i].y(), 1.0)).head<2>();
   }
   Eigen::Matrix3d H;
-  Eigen::Matrix<double, 9, 1> sv;
-  if (!detail::dlt_homography(m, obs.landmark_points, true, &H, &sv)) {
+  if (!detail::dlt_homography(m, obs.landmark_points, true, &H, nullptr)) {
     IppeResult out;
     out.failure = "degenerate points: the homography is not determined (collinear or repeated points)";
     return out;

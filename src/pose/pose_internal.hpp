@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
+#include <Eigen/QR>
 #include <Eigen/SVD>
 #include <span>
 
@@ -40,8 +41,9 @@ inline bool projection_jacobian(const Eigen::Matrix3d& K, const Eigen::Matrix3d&
 }
 
 // DLT of the plane homography H' (3x3, ||H'||_F = 1) with m_i ~ H' (X_i, Y_i, 1) from the stacked A of
-// the paper's equation (9). `normalised` picks Hartley normalisation; `singular_values` gets those of
-// the A actually decomposed. Returns false for fewer than 8 independent rows (degenerate points).
+// the paper's equation (9). `normalised` picks Hartley normalisation; `singular_values` (may be null)
+// gets those of the A actually decomposed. Returns false for fewer than 8 independent rows (degenerate
+// points).
 bool dlt_homography(std::span<const Eigen::Vector2d> m, std::span<const Eigen::Vector3d> P, bool normalised,
                     Eigen::Matrix3d* H, Eigen::Matrix<double, 9, 1>* singular_values);
 

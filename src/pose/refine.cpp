@@ -90,12 +90,17 @@ Solution levenberg_marquardt(const PlaneObservations& obs, const Eigen::Isometry
       if (step <= o.step_tolerance) return finish(obs, R, t, chi2, it, Termination::Step);
       const Eigen::Matrix3d R_new = detail::so3_exp(delta.tail<3>()) * R;
       const Eigen::Vector3d t_new = t + delta.head<3>();
-      const double chi2_new = evaluate(obs, o.pixel_sigma, R_new, t_new, nullptr, nullptr);
+      // The normal equations at the trial point too: most steps are accepted, so this saves a pass.
+      Matrix6d JtJ_new;
+      Vector6d Jte_new;
+      const double chi2_new = evaluate(obs, o.pixel_sigma, R_new, t_new, &JtJ_new, &Jte_new);
       if (chi2_new < chi2) {
         const double decrease = (chi2 - chi2_new) / std::max(chi2, std::numeric_limits<double>::min());
         R = R_new;
         t = t_new;
-        chi2 = evaluate(obs, o.pixel_sigma, R, t, &JtJ, &Jte);
+        chi2 = chi2_new;
+        JtJ = JtJ_new;
+        Jte = Jte_new;
         constrain();
         lambda = std::max(lambda / 10.0, 1e-12);
         accepted = true;
@@ -183,25 +188,33 @@ PoseEstimate refine_with_homography(const PlaneObservations& obs, const Eigen::I
     }
     found.push_back(s);
   };
-  add(levenberg_marquardt(obs, initial, options));
-
-  if (options.find_alternative) {
+  if (!options.find_alternative) {
+    add(levenberg_marquardt(obs, initial, options));
+  } else {
     // Seeds for both branches: IPPE's two closed-form solutions (accurate, so LM needs few iterations),
-    // then, if only one minimum was reached, the mirror of the best about the line of sight.
+    // then `initial` unless it is close to one of them (it would reach the same minimum), then, if only
+    // one minimum was reached, the mirror of the best about the line of sight.
     const Eigen::Matrix3d Kinv = obs.K.inverse();
     std::vector<Eigen::Vector2d> m(obs.size());
     for (std::size_t i = 0; i < obs.size(); ++i) {
       m[i] = (Kinv * Eigen::Vector3d(obs.image_px[i].x(), obs.image_px[i].y(), 1.0)).head<2>();
     }
     Eigen::Matrix3d Hd;
-    Eigen::Matrix<double, 9, 1> sv;
-    const bool have_h = H != nullptr || dlt_homography(m, obs.landmark_points, true, &Hd, &sv);
+    const bool have_h = H != nullptr || dlt_homography(m, obs.landmark_points, true, &Hd, nullptr);
+    std::vector<Eigen::Isometry3d> seeds;
     if (have_h) {
-      const IppeResult seeds = ippe_from_homography(obs, m, H ? *H : Hd);
-      if (seeds.ok()) {
-        for (const Solution& seed : seeds.solutions) add(levenberg_marquardt(obs, seed.cam_T_landmark, options));
+      const IppeResult ippe = ippe_from_homography(obs, m, H ? *H : Hd);
+      if (ippe.ok()) {
+        for (const Solution& s : ippe.solutions) seeds.push_back(s.cam_T_landmark);
       }
     }
+    auto near = [&](const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+      return rotation_error(a, b) < deg2rad(2.0) && translation_error(a, b) < 0.02 * b.translation().norm();
+    };
+    if (std::none_of(seeds.begin(), seeds.end(), [&](const auto& s) { return near(initial, s); })) {
+      seeds.push_back(initial);
+    }
+    for (const auto& seed : seeds) add(levenberg_marquardt(obs, seed, options));
     if (found.size() == 1) {
       Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
       for (const auto& P : obs.landmark_points) centroid += P;
@@ -265,7 +278,9 @@ PoseEstimate refine(const PlaneObservations& obs, const Eigen::Isometry3d& initi
 PoseEstimate estimate(const PlaneObservations& obs, const RefineOptions& options,
                       const HomographyOptions& closed_form) {
   if (const std::string e = options.validate(); !e.empty()) throw Error("pose estimate: invalid options: " + e);
-  const HomographyPose initial = from_homography(obs, closed_form);
+  HomographyOptions quick = closed_form;
+  quick.report_conditioning = false;  // not returned here: skip A's full SVD
+  const HomographyPose initial = from_homography(obs, quick);
   if (initial.ok()) return detail::refine_with_homography(obs, initial.cam_T_landmark, options, &initial.H);
   if (initial.alpha > 0) {
     // The homography exists but its pose put points behind the camera: start from IPPE instead.

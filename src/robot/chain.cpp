@@ -23,7 +23,9 @@ Eigen::Isometry3d trans(double x, double y, double z) {
   return T;
 }
 
-double joint_theta(const DHLink& l, double q) { return l.theta + (l.joint == JointType::kRevolute ? q : 0.0); }
+double joint_theta(const DHLink& l, double q) {
+  return l.theta + (l.joint == JointType::kRevolute ? q : 0.0);
+}
 double joint_d(const DHLink& l, double q) { return l.d + (l.joint == JointType::kPrismatic ? q : 0.0); }
 
 // The part of the link transform before the joint acts, and the joint's own motion plus the rest.

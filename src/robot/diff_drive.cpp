@@ -65,7 +65,8 @@ std::vector<Eigen::Vector2d> clip(const std::vector<Eigen::Vector2d>& poly, cons
   return out;
 }
 
-Eigen::Vector2d closest_on_segment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+Eigen::Vector2d closest_on_segment(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
+                                   const Eigen::Vector2d& b) {
   const Eigen::Vector2d ab = b - a;
   const double len2 = ab.squaredNorm();
   if (len2 <= 0.0) return a;
@@ -93,11 +94,12 @@ std::optional<double> largest_scale(const std::vector<HalfPlane>& hs, const Eige
 }  // namespace
 
 std::string DriveLimits::validate() const {
-  for (auto [name, value] : std::array<std::pair<const char*, double>, 5>{{{"max_speed", max_speed},
-                                                                          {"max_yaw_rate", max_yaw_rate},
-                                                                          {"max_accel", max_accel},
-                                                                          {"max_yaw_accel", max_yaw_accel},
-                                                                          {"max_wheel_speed", max_wheel_speed}}}) {
+  for (auto [name, value] :
+       std::array<std::pair<const char*, double>, 5>{{{"max_speed", max_speed},
+                                                      {"max_yaw_rate", max_yaw_rate},
+                                                      {"max_accel", max_accel},
+                                                      {"max_yaw_accel", max_yaw_accel},
+                                                      {"max_wheel_speed", max_wheel_speed}}}) {
     if (std::string e = check_positive(name, value); !e.empty()) return "limits: " + e;
   }
   return {};
@@ -110,9 +112,10 @@ std::string DiffDriveParams::validate() const {
 }
 
 std::string OdometryNoise::validate() const {
-  for (auto [name, value] : std::array<std::pair<const char*, double>, 3>{
-           {{"left_scale_error", left_scale_error}, {"right_scale_error", right_scale_error},
-            {"track_error", track_error}}}) {
+  for (auto [name, value] :
+       std::array<std::pair<const char*, double>, 3>{{{"left_scale_error", left_scale_error},
+                                                      {"right_scale_error", right_scale_error},
+                                                      {"track_error", track_error}}}) {
     if (std::string e = check_finite(name, value); !e.empty()) return e;
     if (value <= -1.0) return std::string(name) + " must be > -1 (a relative error)";
   }
@@ -150,10 +153,14 @@ Twist2 DiffDrive::limit(const Twist2& command, const Twist2& current, double dt)
   const Eigen::Vector2d x0(current.v, current.omega * hb);
   const double dv = L.max_accel * dt, dy = L.max_yaw_accel * dt * hb;
 
-  const std::vector<HalfPlane> speed = {
-      {{1, 0}, L.max_speed},      {{-1, 0}, L.max_speed}, {{0, 1}, L.max_yaw_rate * hb},
-      {{0, -1}, L.max_yaw_rate * hb}, {{1, 1}, rim},      {{1, -1}, rim},
-      {{-1, 1}, rim},             {{-1, -1}, rim}};  // |v +- y| <= r * wheel limit: each wheel
+  const std::vector<HalfPlane> speed = {{{1, 0}, L.max_speed},
+                                        {{-1, 0}, L.max_speed},
+                                        {{0, 1}, L.max_yaw_rate * hb},
+                                        {{0, -1}, L.max_yaw_rate * hb},
+                                        {{1, 1}, rim},
+                                        {{1, -1}, rim},
+                                        {{-1, 1}, rim},
+                                        {{-1, -1}, rim}};  // |v +- y| <= r * wheel limit: each wheel
   const std::vector<HalfPlane> accel = {
       {{1, 0}, x0.x() + dv}, {{-1, 0}, dv - x0.x()}, {{0, 1}, x0.y() + dy}, {{0, -1}, dy - x0.y()}};
   std::vector<HalfPlane> all = speed;
@@ -173,7 +180,8 @@ Twist2 DiffDrive::limit(const Twist2& command, const Twist2& current, double dt)
   for (const HalfPlane& h : speed) poly = clip(poly, h);
   if (poly.empty()) {
     // The robot moves faster than the limits allow: brake as hard as the accelerations permit.
-    return to_twist2({std::clamp(target.x(), x0.x() - dv, x0.x() + dv), std::clamp(target.y(), x0.y() - dy, x0.y() + dy)});
+    return to_twist2(
+        {std::clamp(target.x(), x0.x() - dv, x0.x() + dv), std::clamp(target.y(), x0.y() - dy, x0.y() + dy)});
   }
   if (inside(all, target)) return to_twist2(target);
   Eigen::Vector2d best = poly.front();

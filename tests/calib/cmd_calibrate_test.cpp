@@ -18,14 +18,14 @@ namespace qrl::calib {
 namespace {
 namespace fs = std::filesystem;
 
-struct Run {
+struct CliRun {
   int code = -1;
   std::string out;  // stdout and stderr together
 };
 
-Run run(const std::string& args) {
+CliRun run(const std::string& args) {
   const std::string cmd = std::string(QRL_CLI_PATH) + " " + args + " 2>&1";
-  Run r;
+  CliRun r;
   FILE* p = ::popen(cmd.c_str(), "r");
   if (!p) return r;
   std::array<char, 4096> buf;
@@ -37,7 +37,8 @@ Run run(const std::string& args) {
 }
 
 fs::path temp_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("qrl_cmdcal_test_" + name + "_" + std::to_string(::getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("qrl_cmdcal_test_" + name + "_" + std::to_string(::getpid()));
   fs::create_directories(d);
   return d;
 }
@@ -49,14 +50,15 @@ std::string images(int n) {
   }
   std::sort(files.begin(), files.end());
   std::string s;
-  for (int i = 0; i < n && i < static_cast<int>(files.size()); ++i) s += " '" + files[static_cast<size_t>(i)].string() + "'";
+  for (int i = 0; i < n && i < static_cast<int>(files.size()); ++i)
+    s += " '" + files[static_cast<size_t>(i)].string() + "'";
   return s;
 }
 
 TEST(CmdCalibrate, IntrinsicsWritesCameraInfoAndReports) {
   const fs::path dir = temp_dir("intr");
-  const Run r = run("calibrate intrinsics --chessboard 7x7 --square 0.0195" + images(18) + " -o '" +
-                    (dir / "camera.yaml").string() + "'");
+  const CliRun r = run("calibrate intrinsics --chessboard 7x7 --square 0.0195" + images(18) + " -o '" +
+                       (dir / "camera.yaml").string() + "'");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("RMS reprojection error: 0.56"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("views without a board: none"), std::string::npos) << r.out;
@@ -70,7 +72,7 @@ TEST(CmdCalibrate, IntrinsicsWritesCameraInfoAndReports) {
 TEST(CmdCalibrate, IntrinsicsUsageAndRuntimeErrors) {
   const fs::path dir = temp_dir("intr_err");
   const std::string out = " -o '" + (dir / "c.yaml").string() + "'";
-  Run r = run("calibrate intrinsics --chessboard 7by7 --square 0.0195" + images(3) + out);
+  CliRun r = run("calibrate intrinsics --chessboard 7by7 --square 0.0195" + images(3) + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--chessboard: '7by7'"), std::string::npos) << r.out;
   r = run("calibrate intrinsics --chessboard 7x7 --square -1" + images(3) + out);
@@ -80,8 +82,8 @@ TEST(CmdCalibrate, IntrinsicsUsageAndRuntimeErrors) {
   r = run("calibrate intrinsics --chessboard 7x7 --square 0.0195" + images(2) + out);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("only 2 of 2 views"), std::string::npos) << r.out;
-  r = run("calibrate intrinsics --chessboard 7x7 --square 0.0195" + images(3) + " '" + (dir / "nope.jpg").string() +
-          "'" + out);
+  r = run("calibrate intrinsics --chessboard 7x7 --square 0.0195" + images(3) + " '" +
+          (dir / "nope.jpg").string() + "'" + out);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("nope.jpg"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(dir / "c.yaml"));
@@ -89,10 +91,10 @@ TEST(CmdCalibrate, IntrinsicsUsageAndRuntimeErrors) {
 }
 
 // The target 0.9 m ahead of the robot, the camera 12 cm ahead of the axis, 42 cm up, looking forward.
-struct Setup {
+struct WallSetup {
   Eigen::Isometry3d robot_T_cam = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d robot_T_target = Eigen::Isometry3d::Identity();
-  Setup() {
+  WallSetup() {
     robot_T_cam.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
     robot_T_cam.translation() << 0.12, -0.03, 0.42;
     robot_T_target.linear() = paper_robot_R_target();
@@ -115,10 +117,11 @@ struct Setup {
 
 TEST(CmdCalibrate, ExtrinsicsFromCornersRecoversTheCamera) {
   const fs::path dir = temp_dir("extr");
-  const Setup s;
-  const Run r = run("calibrate extrinsics --camera paper --corners-before " + s.corners(0) + " --corners-after " +
-                    s.corners(10) + " --angle 10 --corners-after " + s.corners(-8) + " --angle -8" +
-                    " --target-height 0.5 --robot-height 0.3 -o '" + (dir / "ext.yaml").string() + "'");
+  const WallSetup s;
+  const CliRun r =
+      run("calibrate extrinsics --camera paper --corners-before " + s.corners(0) + " --corners-after " +
+          s.corners(10) + " --angle 10 --corners-after " + s.corners(-8) + " --angle -8" +
+          " --target-height 0.5 --robot-height 0.3 -o '" + (dir / "ext.yaml").string() + "'");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("urdf: <origin xyz=\"0.120000 -0.030000 0.420000\""), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("above the robot's top 0.1200 m"), std::string::npos) << r.out;
@@ -126,9 +129,10 @@ TEST(CmdCalibrate, ExtrinsicsFromCornersRecoversTheCamera) {
   EXPECT_LT((T.translation() - s.robot_T_cam.translation()).norm(), 1e-6);
   EXPECT_LT(Eigen::AngleAxisd(T.linear() * s.robot_T_cam.linear().transpose()).angle(), 1e-6);
   // Top-surface origin: z relative to the top.
-  const Run top = run("calibrate extrinsics --camera paper --corners-before " + s.corners(0) + " --corners-after " +
-                      s.corners(10) + " --angle 10 --target-height 0.5 --robot-height 0.3 --origin top -o '" +
-                      (dir / "top.yaml").string() + "'");
+  const CliRun top =
+      run("calibrate extrinsics --camera paper --corners-before " + s.corners(0) + " --corners-after " +
+          s.corners(10) + " --angle 10 --target-height 0.5 --robot-height 0.3 --origin top -o '" +
+          (dir / "top.yaml").string() + "'");
   ASSERT_EQ(top.code, 0) << top.out;
   EXPECT_NEAR(read_extrinsics(dir / "top.yaml").translation().z(), 0.12, 1e-6);
   fs::remove_all(dir);
@@ -136,16 +140,17 @@ TEST(CmdCalibrate, ExtrinsicsFromCornersRecoversTheCamera) {
 
 TEST(CmdCalibrate, ExtrinsicsBadInputs) {
   const fs::path dir = temp_dir("extr_err");
-  const Setup s;
+  const WallSetup s;
   const std::string out = " -o '" + (dir / "e.yaml").string() + "'";
   const std::string views = " --corners-before " + s.corners(0) + " --corners-after " + s.corners(10);
-  Run r = run("calibrate extrinsics --camera paper" + views + " --angle 0 --target-height 0.5" + out);
+  CliRun r = run("calibrate extrinsics --camera paper" + views + " --angle 0 --target-height 0.5" + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("rotation angle 0"), std::string::npos) << r.out;
   r = run("calibrate extrinsics --camera paper" + views + " --angle 10" + out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("target height H_o is missing"), std::string::npos) << r.out;
-  r = run("calibrate extrinsics --camera paper" + views + " --angle 10 --target-height 0.5 --origin top" + out);
+  r = run("calibrate extrinsics --camera paper" + views + " --angle 10 --target-height 0.5 --origin top" +
+          out);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("robot height H_R is missing"), std::string::npos) << r.out;
   r = run("calibrate extrinsics --camera paper" + views + " --target-height 0.5" + out);
@@ -159,8 +164,8 @@ TEST(CmdCalibrate, ExtrinsicsBadInputs) {
   camera::Camera small = camera::paper_camera().scaled(320, 240);
   camera::write_camera_info(small, dir / "small.yaml");
   const std::string img = (fs::path(QRL_SHARED_DATA_DIR) / "chessboard-7x7" / "left01.jpg").string();
-  r = run("calibrate extrinsics --camera '" + (dir / "small.yaml").string() + "' --before '" + img + "'" + views +
-          " --angle 10 --target-height 0.5" + out);
+  r = run("calibrate extrinsics --camera '" + (dir / "small.yaml").string() + "' --before '" + img + "'" +
+          views + " --angle 10 --target-height 0.5" + out);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("is 640x480 but the camera"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("320x240"), std::string::npos) << r.out;

@@ -1,14 +1,13 @@
 // Extrinsics by pure rotation: exact recovery from synthetic poses, the paper's numbers, the errors,
 // corner-based target poses with noise, and the extrinsics file.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <Eigen/Dense>
 #include <cmath>
-#include <filesystem>
 #include <cstdio>
+#include <filesystem>
 #include <random>
-
-#include <unistd.h>
 
 #include "qrlandmark/calib.hpp"
 #include "qrlandmark/camera.hpp"
@@ -78,6 +77,14 @@ struct Scene {
 TEST(Extrinsics, SetUpRotationsAreThePapers) {
   // RR_o = rot(Y, -90 deg) rot(Z, 180 deg): X_o points down, Z_o towards the robot, Y_o to its right.
   const Eigen::Matrix3d P = paper_robot_R_target();
+  const Eigen::Matrix3d product =
+      Eigen::AngleAxisd(deg2rad(-90), Eigen::Vector3d::UnitY()).toRotationMatrix() *
+      Eigen::AngleAxisd(deg2rad(180), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  EXPECT_LT((P - product).norm(), 1e-15);
+  EXPECT_LT((upright_landmark_robot_R_target() -
+             Eigen::AngleAxisd(deg2rad(-90), Eigen::Vector3d::UnitY()).toRotationMatrix())
+                .norm(),
+            1e-15);
   EXPECT_LT((P.col(0) - Eigen::Vector3d(0, 0, -1)).norm(), 1e-15);
   EXPECT_LT((P.col(1) - Eigen::Vector3d(0, -1, 0)).norm(), 1e-15);
   EXPECT_LT((P.col(2) - Eigen::Vector3d(-1, 0, 0)).norm(), 1e-15);
@@ -218,8 +225,8 @@ TEST(Extrinsics, InvalidInputsAreNamed) {
 }
 
 // Corners of the target seen by a camera (with distortion), with optional pixel noise.
-std::array<Eigen::Vector2d, 4> corners(const camera::Camera& cam, const Eigen::Isometry3d& cam_T_target, double side,
-                                       std::mt19937* rng = nullptr, double sigma = 0.0) {
+std::array<Eigen::Vector2d, 4> corners(const camera::Camera& cam, const Eigen::Isometry3d& cam_T_target,
+                                       double side, std::mt19937* rng = nullptr, double sigma = 0.0) {
   std::array<Eigen::Vector2d, 4> px;
   std::normal_distribution<double> n(0.0, 1.0);
   const auto P = pose::square_corners(side);
@@ -264,7 +271,8 @@ TEST(Extrinsics, NoisyCornersGiveCentimetreAccuracyAndMoreRotationsHelp) {
     const int trials = 60;
     for (int k = 0; k < trials; ++k) {
       ExtrinsicsInput in = s.input(angles);
-      const TargetPose b = cam_T_target_from_corners(cam, corners(cam, s.cam_T_target(0), 0.143, &rng, 0.3), 0.143);
+      const TargetPose b =
+          cam_T_target_from_corners(cam, corners(cam, s.cam_T_target(0), 0.143, &rng, 0.3), 0.143);
       ASSERT_TRUE(b.ok()) << b.failure;
       in.cam_T_target_before = b.cam_T_target;
       for (size_t i = 0; i < angles.size(); ++i) {
@@ -285,8 +293,9 @@ TEST(Extrinsics, NoisyCornersGiveCentimetreAccuracyAndMoreRotationsHelp) {
   run({deg2rad(-10), deg2rad(5), deg2rad(10)}, t3, r3);
   RecordProperty("one_rotation_translation_rms_mm", std::to_string(t1 * 1e3));
   RecordProperty("three_rotations_translation_rms_mm", std::to_string(t3 * 1e3));
-  std::printf("extrinsics, corner noise 0.3 px: 1 rotation t %.2f mm r %.3f deg; 3 rotations t %.2f mm r %.3f deg\n",
-              t1 * 1e3, rad2deg(r1), t3 * 1e3, rad2deg(r3));
+  std::printf(
+      "extrinsics, corner noise 0.3 px: 1 rotation t %.2f mm r %.3f deg; 3 rotations t %.2f mm r %.3f deg\n",
+      t1 * 1e3, rad2deg(r1), t3 * 1e3, rad2deg(r3));
   EXPECT_LT(t1, 0.03);
   EXPECT_LT(t3, t1);
   EXPECT_LT(r3, deg2rad(2.0));
@@ -308,7 +317,8 @@ TEST(Rpy, RoundTripAndUrdfLine) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
   T.translation() << 0.1, 0, 0.45;
-  EXPECT_EQ(urdf_origin(T), "<origin xyz=\"0.100000 0.000000 0.450000\" rpy=\"-1.570796 0.000000 -1.570796\"/>");
+  EXPECT_EQ(urdf_origin(T),
+            "<origin xyz=\"0.100000 0.000000 0.450000\" rpy=\"-1.570796 0.000000 -1.570796\"/>");
 }
 
 fs::path temp_dir(const std::string& name) {
@@ -341,14 +351,75 @@ TEST(ExtrinsicsFile, WritesAndReadsBack) {
     }
   };
   expect_error("child_frame: x\n", "'robot_T_cam': missing");
-  expect_error("robot_T_cam:\n  translation: [1, 2]\n  rotation: {rows: 3, cols: 3, data: [1,0,0,0,1,0,0,0,1]}\n",
-               "bad.yaml:2:");
-  expect_error("robot_T_cam:\n  translation: [1, 2, 3]\n  rotation: {rows: 3, cols: 3, data: [1,0,0,0,1,0,0,0,2]}\n",
-               "not a rotation");
-  expect_error("robot_T_cam:\n  translation: [1, x, 3]\n  rotation: {rows: 3, cols: 3, data: [1,0,0,0,1,0,0,0,1]}\n",
-               "value 2 is not a number");
+  expect_error(
+      "robot_T_cam:\n  translation: [1, 2]\n  rotation: {rows: 3, cols: 3, data: [1,0,0,0,1,0,0,0,1]}\n",
+      "bad.yaml:2:");
+  expect_error(
+      "robot_T_cam:\n  translation: [1, 2, 3]\n  rotation: {rows: 3, cols: 3, data: [1,0,0,0,1,0,0,0,2]}\n",
+      "not a rotation");
+  expect_error(
+      "robot_T_cam:\n  translation: [1, x, 3]\n  rotation: {rows: 3, cols: 3, data: [1,0,0,0,1,0,0,0,1]}\n",
+      "value 2 is not a number");
   expect_error("robot_T_cam: [1, 2\n", "bad.yaml:");
   fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace qrl::calib
+
+namespace qrl::calib {
+namespace {
+
+TEST(ExtrinsicsRefinement, ExactWhenNoiselessAndBetterThanTheClosedFormWithNoise) {
+  const camera::Camera cam = camera::paper_camera();
+  Scene s;
+  s.wall_distance = 0.9;
+  s.lateral = 0.0;
+  for (const std::vector<double>& angles :
+       {std::vector<double>{deg2rad(10)}, std::vector<double>{deg2rad(-10), deg2rad(5), deg2rad(10)}}) {
+    std::mt19937 rng(43);
+    double closed_t = 0, closed_r = 0, ref_t = 0, ref_r = 0;
+    const int trials = 60;
+    for (int k = 0; k <= trials; ++k) {
+      const double sigma = k == 0 ? 0.0 : 0.3;  // trial 0: noiseless
+      std::vector<CornerView> views;
+      ExtrinsicsInput in = s.input(angles);
+      for (size_t v = 0; v <= angles.size(); ++v) {
+        const double a = v == 0 ? 0.0 : angles[v - 1];
+        CornerView cv{a, corners(cam, s.cam_T_target(a), 0.143, &rng, sigma)};
+        const TargetPose tp = cam_T_target_from_corners(cam, cv.corners_px, 0.143);
+        ASSERT_TRUE(tp.ok()) << tp.failure;
+        if (v == 0) {
+          in.cam_T_target_before = tp.cam_T_target;
+        } else {
+          in.after[v - 1].cam_T_target = tp.cam_T_target;
+        }
+        views.push_back(cv);
+      }
+      const ExtrinsicsResult closed = calibrate_extrinsics(in);
+      const ExtrinsicsRefinement ref = refine_extrinsics(cam, views, 0.143, in, closed);
+      EXPECT_LE(ref.rms_px, ref.initial_rms_px + 1e-12);
+      const double et = (ref.robot_T_cam.translation() - s.robot_T_cam.translation()).norm();
+      const double er = rot_err(ref.robot_T_cam.linear(), s.robot_T_cam.linear());
+      if (k == 0) {
+        EXPECT_LT(et, 1e-7);
+        EXPECT_LT(er, 1e-7);
+        EXPECT_LT(ref.rms_px, 1e-6);
+        EXPECT_TRUE(ref.converged);
+        continue;
+      }
+      closed_t += (closed.robot_T_cam.translation() - s.robot_T_cam.translation()).squaredNorm();
+      closed_r += std::pow(rot_err(closed.robot_T_cam.linear(), s.robot_T_cam.linear()), 2);
+      ref_t += et * et;
+      ref_r += er * er;
+    }
+    closed_t = std::sqrt(closed_t / trials), ref_t = std::sqrt(ref_t / trials);
+    closed_r = std::sqrt(closed_r / trials), ref_r = std::sqrt(ref_r / trials);
+    std::printf("%zu rotation(s), 0.3 px: closed form t %.2f mm r %.3f deg; refined t %.2f mm r %.3f deg\n",
+                angles.size(), closed_t * 1e3, rad2deg(closed_r), ref_t * 1e3, rad2deg(ref_r));
+    EXPECT_LT(ref_t, closed_t);
+    EXPECT_LT(ref_r, closed_r);
+  }
 }
 
 }  // namespace

@@ -1,17 +1,15 @@
 // Intrinsics: the real chessboard photographs against the reference, synthetic exact recovery, and
 // the refusals (too few views, mixed sizes, unreadable files).
 #include <gtest/gtest.h>
-
-#include <opencv2/calib3d.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
-
-#include <unistd.h>
 
 #include "qrlandmark/calib.hpp"
 #include "qrlandmark/camera.hpp"
@@ -31,7 +29,8 @@ std::vector<fs::path> chessboard_images() {
 }
 
 fs::path temp_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("qrl_calib_test_" + name + "_" + std::to_string(::getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("qrl_calib_test_" + name + "_" + std::to_string(::getpid()));
   fs::create_directories(d);
   return d;
 }
@@ -193,7 +192,8 @@ TEST(Intrinsics, FindsTheCornersOfARenderedBoardToSubPixelAccuracy) {
   cv::Mat flat(sq * (n + 2), sq * (n + 2), CV_8UC1, cv::Scalar(230));
   for (int r = 0; r < n; ++r) {
     for (int c = 0; c < n; ++c) {
-      if ((r + c) % 2 == 0) cv::rectangle(flat, cv::Rect((c + 1) * sq, (r + 1) * sq, sq, sq), cv::Scalar(25), -1);
+      if ((r + c) % 2 == 0)
+        cv::rectangle(flat, cv::Rect((c + 1) * sq, (r + 1) * sq, sq, sq), cv::Scalar(25), -1);
     }
   }
   // Flat pixel centre (x, y) in integer coordinates; the inner corner (i, j) is at (2 + i) * sq - 0.5.
@@ -204,7 +204,7 @@ TEST(Intrinsics, FindsTheCornersOfARenderedBoardToSubPixelAccuracy) {
   // Supersample 4x before warping so the edges are area-averaged.
   cv::resize(flat, big, {}, 4, 4, cv::INTER_NEAREST);
   cv::Mat S = (cv::Mat_<double>(3, 3) << 0.25, 0, -0.375, 0, 0.25, -0.375, 0, 0, 1);  // big -> flat
-  cv::Mat D = (cv::Mat_<double>(3, 3) << 4, 0, 1.5, 0, 4, 1.5, 0, 0, 1);             // image -> 4x image
+  cv::Mat D = (cv::Mat_<double>(3, 3) << 4, 0, 1.5, 0, 4, 1.5, 0, 0, 1);              // image -> 4x image
   cv::Mat image4;
   cv::warpPerspective(big, image4, D * H * S, {640 * 4, 480 * 4}, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
                       cv::Scalar(128));
@@ -219,7 +219,8 @@ TEST(Intrinsics, FindsTheCornersOfARenderedBoardToSubPixelAccuracy) {
       std::vector<cv::Point2f> in = {{(2 + i) * sq - 0.5f, (2 + j) * sq - 0.5f}}, out;
       cv::perspectiveTransform(in, out, H);
       double best = 1e9;
-      for (const Eigen::Vector2d& p : *found) best = std::min(best, std::hypot(p.x() - out[0].x, p.y() - out[0].y));
+      for (const Eigen::Vector2d& p : *found)
+        best = std::min(best, std::hypot(p.x() - out[0].x, p.y() - out[0].y));
       worst = std::max(worst, best);
     }
   }

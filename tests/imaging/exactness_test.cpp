@@ -132,8 +132,9 @@ TEST(Exactness, FarRendersMatchADenselySupersampledReference) {
     double max_diff;
     cv::minMaxLoc(diff, nullptr, &max_diff);
     const double mean = cv::sum(diff)[0] / cv::countNonZero((a != 128) | (b != 128));
-    EXPECT_LE(max_diff, 6) << d << " m";
-    EXPECT_LT(mean, 1.0) << d << " m";
+    // The worst pixels are QR texture (modules < 2 px), supersampled with 100..1024 samples.
+    EXPECT_LE(max_diff, 8) << d << " m";
+    EXPECT_LT(mean, 0.5) << d << " m";
     std::cout << "[ figure ] " << d << " m: adaptive vs 48x48 reference, max |diff| " << max_diff
               << " levels, mean over the landmark " << mean << "\n";
   }

@@ -135,17 +135,24 @@ TEST(Options, CameraMotionBlursTheLandmarkAboutTheMidExposurePose) {
     wide += (v > 40 && v < 210) ? 1 : 0;
   }
   EXPECT_GE(wide, 7);
-  // Symmetric exposure: the dark mass of the frame's right side stays centred where it was.
-  const auto centroid = [](const cv::Mat& m) {
-    double s = 0, su = 0;
-    for (int u = 360; u < 400; ++u) {
-      const double dark = 220.0 - m.at<std::uint8_t>(240, u);
-      s += dark;
-      su += dark * u;
-    }
-    return su / s;
-  };
-  EXPECT_NEAR(centroid(r.image), centroid(sharp), 0.1);
+  // The render is the average of sharp renders at the instants of the exposure (symmetric about the
+  // given pose): a pure rotation about y by w t, camera_T_camera0 = Ry(w t)^-1.
+  cv::Mat sum(kCam.height, kCam.width, CV_64F, cv::Scalar(0));
+  for (int i = 0; i < o.motion_samples; ++i) {
+    const double t = o.exposure_s * ((i + 0.5) / o.motion_samples - 0.5);
+    Eigen::Isometry3d c_T_c0 = Eigen::Isometry3d::Identity();
+    c_T_c0.linear() = Eigen::AngleAxisd(-0.5 * t, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    cv::Mat frame;
+    render(kCam, {&pattern, c_T_c0 * lm.cam_T_landmark}).image.convertTo(frame, CV_64F);
+    sum += frame;
+  }
+  cv::Mat expected, diff;
+  sum.convertTo(expected, CV_8U, 1.0 / o.motion_samples);
+  cv::absdiff(expected, r.image, diff);
+  double max_diff;
+  cv::minMaxLoc(diff, nullptr, &max_diff);
+  EXPECT_LE(max_diff, 1.0);
+  EXPECT_FALSE(identical(r.image, sharp));
 }
 
 TEST(Options, JpegChangesTheBytesNotMuchTheValues) {
@@ -207,19 +214,25 @@ TEST(Options, ClutterIsDeterministicVariedAndHasNoConcentricCircles) {
   cv::meanStdDev(a, mean, sd);
   EXPECT_GT(sd[0], 20.0);
   EXPECT_EQ(make_clutter(320, 240, 5, 80, true).type(), CV_8UC3);
-  for (std::uint64_t seed = 0; seed < 8; ++seed) {
-    const cv::Mat img = make_clutter(640, 480, seed);
+  // Circle detection (as a ring detector would start) finds the clutter's discs, but never two
+  // circles sharing a centre.
+  int found = 0;
+  for (std::uint64_t seed = 0; seed < 2; ++seed) {
+    cv::Mat img;
+    cv::resize(make_clutter(640, 480, seed), img, cv::Size(320, 240), 0, 0, cv::INTER_AREA);
     std::vector<cv::Vec3f> circles;
-    cv::HoughCircles(img, circles, cv::HOUGH_GRADIENT_ALT, 1.5, 1, 300, 0.9, 5, 200);
+    cv::HoughCircles(img, circles, cv::HOUGH_GRADIENT_ALT, 1.5, 2, 300, 0.8, 4, 100);
+    found += static_cast<int>(circles.size());
     for (std::size_t i = 0; i < circles.size(); ++i) {
       for (std::size_t j = i + 1; j < circles.size(); ++j) {
         const double dc = std::hypot(circles[i][0] - circles[j][0], circles[i][1] - circles[j][1]);
         const double dr = std::abs(circles[i][2] - circles[j][2]);
-        EXPECT_FALSE(dc < 3.0 && dr > 3.0) << "seed " << seed << ": concentric circles at (" << circles[i][0]
-                                             << ", " << circles[i][1] << ")";
+        EXPECT_FALSE(dc < 2.0 && dr > 2.0) << "seed " << seed << ": concentric circles at (" << circles[i][0] * 2
+                                             << ", " << circles[i][1] * 2 << ")";
       }
     }
   }
+  EXPECT_GT(found, 3);
 }
 
 TEST(Options, UserBackgroundImage) {

@@ -55,21 +55,21 @@ TEST(Grid, TestRoomCountsAndCells) {
   EXPECT_EQ(objects, 368u);
 
   // Specific cells (points chosen inside a cell, away from its edges).
-  EXPECT_EQ(cell_at(g, 2.02, 0.02), Cell::Door);     // south door, inner half of the wall
-  EXPECT_EQ(cell_at(g, 2.02, -0.02), Cell::Door);    // south door, outer half
-  EXPECT_EQ(cell_at(g, 1.57, 0.02), Cell::Door);     // first door column
-  EXPECT_EQ(cell_at(g, 1.52, 0.02), Cell::Wall);     // just west of the opening
-  EXPECT_EQ(cell_at(g, 3.97, 1.52), Cell::Door);     // east door
-  EXPECT_EQ(cell_at(g, 3.97, 1.07), Cell::Wall);     // just south of it
-  EXPECT_EQ(cell_at(g, 1.02, 0.02), Cell::Wall);     // south wall
-  EXPECT_EQ(cell_at(g, 1.02, -0.02), Cell::Wall);    // its outer half, outside the room
-  EXPECT_EQ(cell_at(g, -0.03, -0.03), Cell::Wall);   // square cap closes the outer corner
-  EXPECT_EQ(cell_at(g, 1.02, 2.02), Cell::Object);   // bed
-  EXPECT_EQ(cell_at(g, 3.02, 1.02), Cell::Object);   // table
-  EXPECT_EQ(cell_at(g, 2.02, 1.52), Cell::Free);     // middle of the room
-  EXPECT_EQ(cell_at(g, 0.07, 1.52), Cell::Free);     // the placement hangs on the wall, not an obstacle
-  EXPECT_EQ(cell_at(g, -0.08, 1.52), Cell::Unknown); // border, outside the room
-  EXPECT_EQ(cell_at(g, 2.02, -0.07), Cell::Unknown); // beyond the door's outer edge
+  EXPECT_EQ(cell_at(g, 2.02, 0.02), Cell::Door);      // south door, inner half of the wall
+  EXPECT_EQ(cell_at(g, 2.02, -0.02), Cell::Door);     // south door, outer half
+  EXPECT_EQ(cell_at(g, 1.57, 0.02), Cell::Door);      // first door column
+  EXPECT_EQ(cell_at(g, 1.52, 0.02), Cell::Wall);      // just west of the opening
+  EXPECT_EQ(cell_at(g, 3.97, 1.52), Cell::Door);      // east door
+  EXPECT_EQ(cell_at(g, 3.97, 1.07), Cell::Wall);      // just south of it
+  EXPECT_EQ(cell_at(g, 1.02, 0.02), Cell::Wall);      // south wall
+  EXPECT_EQ(cell_at(g, 1.02, -0.02), Cell::Wall);     // its outer half, outside the room
+  EXPECT_EQ(cell_at(g, -0.03, -0.03), Cell::Wall);    // square cap closes the outer corner
+  EXPECT_EQ(cell_at(g, 1.02, 2.02), Cell::Object);    // bed
+  EXPECT_EQ(cell_at(g, 3.02, 1.02), Cell::Object);    // table
+  EXPECT_EQ(cell_at(g, 2.02, 1.52), Cell::Free);      // middle of the room
+  EXPECT_EQ(cell_at(g, 0.07, 1.52), Cell::Free);      // the placement hangs on the wall, not an obstacle
+  EXPECT_EQ(cell_at(g, -0.08, 1.52), Cell::Unknown);  // border, outside the room
+  EXPECT_EQ(cell_at(g, 2.02, -0.07), Cell::Unknown);  // beyond the door's outer edge
   EXPECT_EQ(g.occupancy_at(0, 0), Occupancy::Unknown);
   EXPECT_FALSE(g.cell_of(-0.11, 1.0).has_value());
   EXPECT_FALSE(g.cell_of(4.11, 1.0).has_value());
@@ -92,7 +92,7 @@ TEST(Grid, WallThicknessOption) {
   GridOptions o;
   o.wall_thickness = 0.20;
   const OccupancyGrid g = build_grid(test_room(), o).grid;
-  EXPECT_EQ(cell_at(g, 1.02, 0.07), Cell::Wall);   // 0.075 is inside +-0.10
+  EXPECT_EQ(cell_at(g, 1.02, 0.07), Cell::Wall);  // 0.075 is inside +-0.10
   EXPECT_EQ(cell_at(g, 1.02, 0.12), Cell::Free);
   EXPECT_EQ(cell_at(g, 1.02, -0.07), Cell::Wall);
   EXPECT_NEAR(g.origin.x(), -0.15, 1e-12);  // the walls reach 0.10 m out, plus the border
@@ -124,7 +124,7 @@ TEST(Grid, DoorCutsAcrossSplitWallAndSnapsToTheWall) {
   const GridResult r = build_grid(room);
   EXPECT_TRUE(r.warnings.empty());
   const OccupancyGrid& g = r.grid;
-  EXPECT_EQ(cell_at(g, 1.52, 0.02), Cell::Door);   // where the wall's square cap reached
+  EXPECT_EQ(cell_at(g, 1.52, 0.02), Cell::Door);  // where the wall's square cap reached
   EXPECT_EQ(cell_at(g, 2.47, -0.02), Cell::Door);
   EXPECT_EQ(cell_at(g, 2.02, -0.02), Cell::Door);  // snapped: the whole thickness, not y in [-0.02, 0.08]
   EXPECT_EQ(cell_at(g, 2.02, 0.07), Cell::Free);   // room, not door
@@ -243,7 +243,8 @@ TEST(MapFiles, YamlAndPgmFollowMapServer) {
   EXPECT_NEAR(y["origin"][1].as<double>(), -0.10, 1e-12);
   EXPECT_EQ(y["origin"][2].as<double>(), 0.0);
   EXPECT_EQ(y["negate"].as<int>(), 0);
-  const double occupied_thresh = y["occupied_thresh"].as<double>(), free_thresh = y["free_thresh"].as<double>();
+  const double occupied_thresh = y["occupied_thresh"].as<double>(),
+               free_thresh = y["free_thresh"].as<double>();
   EXPECT_DOUBLE_EQ(occupied_thresh, 0.65);
   EXPECT_DOUBLE_EQ(free_thresh, 0.196);
   EXPECT_NE(slurp(files.yaml).find("resolution: 0.05\n"), std::string::npos);  // no 0.05000000000000000277
@@ -273,15 +274,16 @@ TEST(MapFiles, YamlAndPgmFollowMapServer) {
     const int row = p.height - 1 - static_cast<int>(std::floor((yy - oy) / 0.05));
     return static_cast<unsigned char>(p.pixels[static_cast<std::size_t>(row * p.width + col)]);
   };
-  EXPECT_EQ(pixel(0.07, 2.93), 254);   // inside the north-west corner
-  EXPECT_EQ(pixel(-0.03, 3.03), 0);    // the walls' corner
-  EXPECT_EQ(pixel(-0.08, 3.08), 205);  // the border
+  EXPECT_EQ(pixel(0.07, 2.93), 254);                        // inside the north-west corner
+  EXPECT_EQ(pixel(-0.03, 3.03), 0);                         // the walls' corner
+  EXPECT_EQ(pixel(-0.08, 3.08), 205);                       // the border
   EXPECT_EQ(static_cast<unsigned char>(p.pixels[0]), 205);  // top-left pixel: border
-  EXPECT_EQ(static_cast<unsigned char>(p.pixels[static_cast<std::size_t>(p.width + 1)]), 0);  // the NW wall corner
-  EXPECT_EQ(pixel(1.02, 2.02), 0);     // the bed is in the north half ...
-  EXPECT_EQ(pixel(1.02, 0.98), 254);   // ... its mirror image in the south half is free
-  EXPECT_EQ(pixel(2.02, 0.02), 254);   // the door is in the south wall ...
-  EXPECT_EQ(pixel(2.02, 2.98), 0);     // ... not in the north wall
+  EXPECT_EQ(static_cast<unsigned char>(p.pixels[static_cast<std::size_t>(p.width + 1)]),
+            0);                       // the NW wall corner
+  EXPECT_EQ(pixel(1.02, 2.02), 0);    // the bed is in the north half ...
+  EXPECT_EQ(pixel(1.02, 0.98), 254);  // ... its mirror image in the south half is free
+  EXPECT_EQ(pixel(2.02, 0.02), 254);  // the door is in the south wall ...
+  EXPECT_EQ(pixel(2.02, 2.98), 0);    // ... not in the north wall
 }
 
 TEST(MapFiles, PreviewShowsKindsLandmarkAndRobot) {
@@ -303,19 +305,19 @@ TEST(MapFiles, PreviewShowsKindsLandmarkAndRobot) {
     const int row = static_cast<int>((r.grid.origin.y() + 64 * 0.05 - y) / 0.05 * 5);
     return img.at<cv::Vec3b>(row, col);
   };
-  EXPECT_EQ(bgr(1.5775, -0.0225), cv::Vec3b(80, 180, 60));   // door: green
-  EXPECT_EQ(bgr(3.0025, 3.0225), cv::Vec3b(50, 50, 50));     // wall
-  EXPECT_EQ(bgr(0.5275, 1.7275), cv::Vec3b(0, 140, 255));    // object: orange
-  EXPECT_EQ(bgr(-0.0725, 1.0025), cv::Vec3b(160, 160, 160)); // unknown
-  EXPECT_EQ(bgr(3.0025, 2.5025), cv::Vec3b(255, 255, 255));  // free
+  EXPECT_EQ(bgr(1.5775, -0.0225), cv::Vec3b(80, 180, 60));    // door: green
+  EXPECT_EQ(bgr(3.0025, 3.0225), cv::Vec3b(50, 50, 50));      // wall
+  EXPECT_EQ(bgr(0.5275, 1.7275), cv::Vec3b(0, 140, 255));     // object: orange
+  EXPECT_EQ(bgr(-0.0725, 1.0025), cv::Vec3b(160, 160, 160));  // unknown
+  EXPECT_EQ(bgr(3.0025, 2.5025), cv::Vec3b(255, 255, 255));   // free
   // Drawn marks are anti-aliased: compare with a tolerance.
   auto near = [](cv::Vec3b a, cv::Vec3b b) {
     return std::abs(a[0] - b[0]) <= 40 && std::abs(a[1] - b[1]) <= 40 && std::abs(a[2] - b[2]) <= 40;
   };
-  EXPECT_TRUE(near(bgr(0.0, 1.5), cv::Vec3b(0, 0, 220)));      // the landmark: red disc
-  EXPECT_TRUE(near(bgr(0.3, 1.5), cv::Vec3b(0, 0, 220)));      // its arrow points east (facing 0)
-  EXPECT_TRUE(near(bgr(1.75, 1.5), cv::Vec3b(220, 90, 0)));    // the robot's heading line points west
-  EXPECT_EQ(bgr(2.25, 1.5), cv::Vec3b(255, 255, 255));         // nothing east of the robot
+  EXPECT_TRUE(near(bgr(0.0, 1.5), cv::Vec3b(0, 0, 220)));    // the landmark: red disc
+  EXPECT_TRUE(near(bgr(0.3, 1.5), cv::Vec3b(0, 0, 220)));    // its arrow points east (facing 0)
+  EXPECT_TRUE(near(bgr(1.75, 1.5), cv::Vec3b(220, 90, 0)));  // the robot's heading line points west
+  EXPECT_EQ(bgr(2.25, 1.5), cv::Vec3b(255, 255, 255));       // nothing east of the robot
 
   PreviewOptions bad;
   bad.pixels_per_cell = -1;

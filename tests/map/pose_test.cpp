@@ -55,7 +55,8 @@ TEST(RobotPose, HeadOnReadingGivesTheRobotPose) {
   // (2.0, 1.5) facing west sees it 2 m ahead, 1.2 m up, its z axis pointing back at the robot and its
   // y axis to the robot's left. Built by hand, not from the code under test.
   const Eigen::Isometry3d map_T_landmark = *find_placement(test::test_room());
-  const Eigen::Isometry3d robot_T_landmark = make_pose(columns({0, 0, 1}, {0, 1, 0}, {-1, 0, 0}), {2.0, 0, 1.2});
+  const Eigen::Isometry3d robot_T_landmark =
+      make_pose(columns({0, 0, 1}, {0, 1, 0}, {-1, 0, 0}), {2.0, 0, 1.2});
   const RobotPose r = robot_pose_from_landmark(map_T_landmark, robot_T_landmark);
   EXPECT_NEAR(r.floor.x, 2.0, 1e-12);
   EXPECT_NEAR(r.floor.y, 1.5, 1e-12);
@@ -150,7 +151,8 @@ TEST(PoseAlgebra, JacobiansMatchFiniteDifferences) {
     const ComposeJacobians J = compose_jacobians(a, b);
     const Matrix6d Ja = numeric_jacobian(a, [&](const Eigen::Isometry3d& x) { return x * b; });
     const Matrix6d Jb = numeric_jacobian(b, [&](const Eigen::Isometry3d& x) { return a * x; });
-    const Matrix6d Ji = numeric_jacobian(a, [](const Eigen::Isometry3d& x) { return x.inverse(Eigen::Isometry); });
+    const Matrix6d Ji =
+        numeric_jacobian(a, [](const Eigen::Isometry3d& x) { return x.inverse(Eigen::Isometry); });
     EXPECT_LT((J.wrt_a_T_b - Ja).cwiseAbs().maxCoeff(), 1e-6);
     EXPECT_LT((J.wrt_b_T_c - Jb).cwiseAbs().maxCoeff(), 1e-6);
     EXPECT_LT((inverse_jacobian(a) - Ji).cwiseAbs().maxCoeff(), 1e-6);
@@ -243,7 +245,8 @@ TEST(Localize, PoseAndFirstOrderCovarianceAgainstMonteCarlo) {
       zd[k] = n01(rng);
       zs[k] = n01(rng);
     }
-    const Eigen::Isometry3d d = perturbed(detected.pose, Ld * zd), m = perturbed(entry.map_T_landmark, Ls * zs);
+    const Eigen::Isometry3d d = perturbed(detected.pose, Ld * zd),
+                            m = perturbed(entry.map_T_landmark, Ls * zs);
     const Vector6d e = difference(m * d.inverse(Eigen::Isometry), loc.map_T_robot.pose);
     sample += e * e.transpose();
   }

@@ -61,7 +61,9 @@ TEST(Registry, RoundTrip) {
   // their value to the last bits, not necessarily their shortest spelling).
   const Registry again = parse_registry(to_yaml(back), "mem2");
   for (std::size_t i = 0; i < 2; ++i) {
-    EXPECT_LT((again.landmarks[i].map_T_landmark.matrix() - r.landmarks[i].map_T_landmark.matrix()).cwiseAbs().maxCoeff(),
+    EXPECT_LT((again.landmarks[i].map_T_landmark.matrix() - r.landmarks[i].map_T_landmark.matrix())
+                  .cwiseAbs()
+                  .maxCoeff(),
               1e-15);
   }
   EXPECT_EQ(back.find(17)->kind, LandmarkKind::Object);
@@ -109,11 +111,15 @@ TEST(Registry, ErrorsNameLineAndField) {
       {"version: 2\nlandmarks: []\n", "reg.yaml:1:10", "unsupported version"},
       {"version: 1\nlandmarks: []\nextra: 1\n", "reg.yaml:3:1", "unknown key 'extra'"},
       {"version: 1\nlandmarks: 3\n", "reg.yaml:2:12", "expected a sequence"},
-      {head + "  - id: 1\n    kind: navigation\n", "reg.yaml:3:5", "landmarks[0]: missing key 'map_T_landmark'"},
-      {head + "  - id: x\n    kind: navigation\n" + good_pose, "reg.yaml:3:9", "landmarks[0].id: expected an integer"},
-      {head + "  - id: -4\n    kind: navigation\n" + good_pose, "reg.yaml:3:9", "landmarks[0].id: must be in"},
+      {head + "  - id: 1\n    kind: navigation\n", "reg.yaml:3:5",
+       "landmarks[0]: missing key 'map_T_landmark'"},
+      {head + "  - id: x\n    kind: navigation\n" + good_pose, "reg.yaml:3:9",
+       "landmarks[0].id: expected an integer"},
+      {head + "  - id: -4\n    kind: navigation\n" + good_pose, "reg.yaml:3:9",
+       "landmarks[0].id: must be in"},
       {head + "  - id: 1\n    kind: beacon\n" + good_pose, "reg.yaml:4:11", "'beacon' is neither"},
-      {head + "  - id: 1\n    kind: object\n    colour: red\n" + good_pose, "reg.yaml:5:5", "unknown key 'colour'"},
+      {head + "  - id: 1\n    kind: object\n    colour: red\n" + good_pose, "reg.yaml:5:5",
+       "unknown key 'colour'"},
       {head + "  - id: 1\n    kind: object\n" + good_pose + "  - id: 1\n    kind: object\n" + good_pose,
        "reg.yaml:6:9", "duplicate id 1 (also at line 3)"},
       {head + "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 1], quat: [0, 0, 0, 1]}\n",
@@ -122,11 +128,13 @@ TEST(Registry, ErrorsNameLineAndField) {
        "reg.yaml:5:31", "map_T_landmark.xyz[1]: expected a finite number, got the scalar 'a'"},
       {head + "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 0, 1], quat: [0, 0, 0, 2]}\n",
        "reg.yaml:5:44", "quat: norm 2 is not 1"},
-      {head + "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 0, 1], quat: [0, 0, 0, 1], rpy: [0, 0, 0]}\n",
+      {head + "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 0, 1], quat: [0, 0, 0, 1], rpy: "
+              "[0, 0, 0]}\n",
        "reg.yaml:5:", "either quat or rpy, not both"},
       {head + "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 0, 1]}\n", "reg.yaml:5:21",
        "missing key 'quat'"},
-      {head + "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 0, 1], quat: [0, 0, 0, 1], covariance: [1, 2]}\n",
+      {head + "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 0, 1], quat: [0, 0, 0, 1], "
+              "covariance: [1, 2]}\n",
        "reg.yaml:5:", "covariance: expected 36 numbers"},
   };
   for (const auto& c : cases) {
@@ -138,8 +146,10 @@ TEST(Registry, ErrorsNameLineAndField) {
   std::string cov = "[";
   for (int i = 0; i < 36; ++i) cov += std::string(i ? ", " : "") + (i % 7 == 0 ? "-1" : "0");
   cov += "]";
-  const std::string e = error_of(head + "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 0, 1], "
-                                        "quat: [0, 0, 0, 1], covariance: " + cov + "}\n");
+  const std::string e = error_of(head +
+                                 "  - id: 1\n    kind: object\n    map_T_landmark: {xyz: [0, 0, 1], "
+                                 "quat: [0, 0, 0, 1], covariance: " +
+                                 cov + "}\n");
   EXPECT_NE(e.find("positive semi-definite"), std::string::npos) << e;
   EXPECT_THROW(read_registry("/nonexistent/registry.yaml"), Error);
 }

@@ -66,8 +66,10 @@ TEST(Semantic, RunningMeanWithoutCovariance) {
   // Rotations average on the geodesic: readings at +-6 deg of yaw give the middle.
   SemanticMap rot;
   ObjectReading a = reading(1.0), b = reading(2.0);
-  a.map_T_landmark->linear() = Eigen::AngleAxisd(deg2rad(6), Eigen::Vector3d::UnitZ()) * fridge_pose().linear();
-  b.map_T_landmark->linear() = Eigen::AngleAxisd(deg2rad(-6), Eigen::Vector3d::UnitZ()) * fridge_pose().linear();
+  a.map_T_landmark->linear() =
+      Eigen::AngleAxisd(deg2rad(6), Eigen::Vector3d::UnitZ()) * fridge_pose().linear();
+  b.map_T_landmark->linear() =
+      Eigen::AngleAxisd(deg2rad(-6), Eigen::Vector3d::UnitZ()) * fridge_pose().linear();
   rot.merge(a, kNow);
   rot.merge(b, kNow);
   EXPECT_TRUE(rot.objects()[0].map_T_landmark->linear().isApprox(fridge_pose().linear(), 1e-12));
@@ -278,22 +280,33 @@ TEST(SemanticJson, MalformedFilesNameTheJsonPath) {
       {[](json& j) { j["version"] = 2; }, "m.json: /version: unsupported version"},
       {[](json& j) { j.erase("objects"); }, "m.json: /: missing key 'objects'"},
       {[](json& j) { j["format"] = "x"; }, "m.json: /format"},
-      {[](json& j) { j["objects"][0]["size"]["width"] = "70"; }, "/objects/0/size/width: expected a number, got string"},
-      {[](json& j) { j["objects"][0]["size"]["width"] = 0.705; }, "/objects/0/size/width: expected a whole number"},
-      {[](json& j) { j["objects"][0]["map_T_landmark"]["quat"] = {0, 0, 1}; },
+      {[](json& j) { j["objects"][0]["size"]["width"] = "70"; },
+       "/objects/0/size/width: expected a number, got string"},
+      {[](json& j) { j["objects"][0]["size"]["width"] = 0.705; },
+       "/objects/0/size/width: expected a whole number"},
+      {[](json& j) {
+         j["objects"][0]["map_T_landmark"]["quat"] = {0, 0, 1};
+       },
        "/objects/0/map_T_landmark/quat: expected an array of 4 elements, got 3"},
       {[](json& j) { j["objects"][0]["map_T_landmark"]["xyz"][2] = nullptr; },
        "/objects/0/map_T_landmark/xyz/2: expected a number, got null"},
       {[](json& j) { j["objects"][0]["map_T_landmark"]["covariance"][1] = 0.5; },
        "/objects/0/map_T_landmark/covariance: covariance is not symmetric"},
       {[](json& j) { j["objects"][0]["seen"].erase("count"); }, "/objects/0/seen: missing key 'count'"},
-      {[](json& j) { j["objects"][0]["seen"]["stamps"] = {300.0, 100.0}; }, "/objects/0/seen/stamps"},
+      {[](json& j) {
+         j["objects"][0]["seen"]["stamps"] = {300.0, 100.0};
+       },
+       "/objects/0/seen/stamps"},
       {[](json& j) { j["objects"][0]["colour"] = "white"; }, "/objects/0: unknown key 'colour'"},
       {[](json& j) { j["objects"][1]["id"] = 1; }, "/objects/1/id: ids must be unique and ascending"},
       {[](json& j) { j["objects"][0]["id"] = 1000; }, "/objects/0/id: expected an integer in 0..999"},
       {[](json& j) { j["objects"][0]["name"] = "fr idge"; }, "/objects/0/name"},
-      {[](json& j) { j["objects"][0]["related"] = {"a", "b", "c", "d"}; }, "/objects/0/related: expected an array of 0..3"},
-      {[](json& j) { j["objects"][1]["pose_readings"] = 2; }, "/objects/1/pose_readings: must be > 0 exactly when"},
+      {[](json& j) {
+         j["objects"][0]["related"] = {"a", "b", "c", "d"};
+       },
+       "/objects/0/related: expected an array of 0..3"},
+      {[](json& j) { j["objects"][1]["pose_readings"] = 2; },
+       "/objects/1/pose_readings: must be > 0 exactly when"},
       {[](json& j) { j["objects"][0]["approach"].erase("yaw"); }, "/objects/0/approach: missing key 'yaw'"},
       {[](json& j) { j["conflicts"][0]["field"] = "colour"; }, "/conflicts/0/field: 'colour' is not one of"},
       {[](json& j) { j["conflicts"] = json::object(); }, "/conflicts: expected an array, got object"},
@@ -324,15 +337,16 @@ TEST(Readings, JsonLines) {
   const Eigen::Isometry3d robot_T_landmark = map_T_robot.inverse() * fridge_pose();
   const Eigen::Quaterniond q(robot_T_landmark.linear());
   const Eigen::Vector3d t = robot_T_landmark.translation();
-  json line2 = {{"payload", test::kFridgeText},
-                {"stamp", 12.5},
-                {"map_T_robot", {{"xyz", {2.5, 2.0, 0.0}}, {"rpy", {0, 0, 0}}}},
-                {"robot_T_landmark", {{"xyz", {t.x(), t.y(), t.z()}}, {"quat", {q.x(), q.y(), q.z(), q.w()}}}},
-                {"corners", {1, 2, 3}}};
-  const std::string text = json{{"payload", test::kFridgeText}, {"map_T_landmark", pose_to_json(fridge_pose())}}.dump() +
-                           "\n" + line2.dump() + "\n\n" +
-                           json{{"payload", test::kTestRoomText}}.dump() + "\n" +
-                           json{{"payload", test::kFridgeText}}.dump() + "\r\n";
+  json line2 = {
+      {"payload", test::kFridgeText},
+      {"stamp", 12.5},
+      {"map_T_robot", {{"xyz", {2.5, 2.0, 0.0}}, {"rpy", {0, 0, 0}}}},
+      {"robot_T_landmark", {{"xyz", {t.x(), t.y(), t.z()}}, {"quat", {q.x(), q.y(), q.z(), q.w()}}}},
+      {"corners", {1, 2, 3}}};
+  const std::string text =
+      json{{"payload", test::kFridgeText}, {"map_T_landmark", pose_to_json(fridge_pose())}}.dump() + "\n" +
+      line2.dump() + "\n\n" + json{{"payload", test::kTestRoomText}}.dump() + "\n" +
+      json{{"payload", test::kFridgeText}}.dump() + "\r\n";
   const ReadingsFile f = parse_readings(text, "tour.jsonl");
   ASSERT_EQ(f.readings.size(), 3u);
   EXPECT_EQ(f.readings[0].object, fridge());
@@ -355,11 +369,11 @@ TEST(Readings, ComposedCovariance) {
   const ReadingsFile f = parse_readings(line.dump(), "x");
   ASSERT_EQ(f.readings.size(), 1u);
   ASSERT_TRUE(f.readings[0].covariance.has_value());
-  const Matrix6d expected =
-      compose({to_isometry({1, 1, 0.5}), C}, {fridge_pose(), C}).covariance;
+  const Matrix6d expected = compose({to_isometry({1, 1, 0.5}), C}, {fridge_pose(), C}).covariance;
   EXPECT_LT((*f.readings[0].covariance - expected).norm(), 1e-15);
   // One covariance alone is not enough: dropped with a warning.
-  const json half = {{"payload", test::kFridgeText}, {"map_T_robot", pose_a},
+  const json half = {{"payload", test::kFridgeText},
+                     {"map_T_robot", pose_a},
                      {"robot_T_landmark", pose_to_json(fridge_pose())}};
   const ReadingsFile g = parse_readings(half.dump(), "x");
   EXPECT_FALSE(g.readings[0].covariance.has_value());
@@ -389,26 +403,31 @@ std::string readings_error(const std::string& text) {
 TEST(Readings, ErrorsNameLineAndPath) {
   const std::string ok = json{{"payload", test::kFridgeText}}.dump() + "\n";
   const std::string pose = pose_to_json(fridge_pose()).dump();
-  EXPECT_NE(readings_error(ok + "{\"payload\": 3,}\n").find("in.jsonl:2: JSON syntax error"), std::string::npos);
-  EXPECT_NE(readings_error(ok + "{\"stamp\": 3}\n").find("in.jsonl:2: /: missing key 'payload'"), std::string::npos);
+  EXPECT_NE(readings_error(ok + "{\"payload\": 3,}\n").find("in.jsonl:2: JSON syntax error"),
+            std::string::npos);
+  EXPECT_NE(readings_error(ok + "{\"stamp\": 3}\n").find("in.jsonl:2: /: missing key 'payload'"),
+            std::string::npos);
   EXPECT_NE(readings_error(ok + "[1]\n").find("in.jsonl:2: /: expected an object"), std::string::npos);
-  EXPECT_NE(readings_error("{\"payload\": \"Ob_Mark:0x1\"}").find("in.jsonl:1: /payload: payload"), std::string::npos);
+  EXPECT_NE(readings_error("{\"payload\": \"Ob_Mark:0x1\"}").find("in.jsonl:1: /payload: payload"),
+            std::string::npos);
   EXPECT_NE(readings_error("{\"payload\": \"" + std::string(test::kFridgeText) + "\", \"stamp\": \"noon\"}")
                 .find("in.jsonl:1: /stamp: expected a number, got string"),
             std::string::npos);
-  EXPECT_NE(readings_error("{\"payload\": \"" + std::string(test::kFridgeText) + "\", \"map_T_robot\": " + pose + "}")
+  EXPECT_NE(readings_error("{\"payload\": \"" + std::string(test::kFridgeText) +
+                           "\", \"map_T_robot\": " + pose + "}")
                 .find("map_T_robot without robot_T_landmark"),
             std::string::npos);
-  EXPECT_NE(readings_error("{\"payload\": \"" + std::string(test::kFridgeText) + "\", \"map_T_landmark\": " + pose +
-                           ", \"map_T_robot\": " + pose + ", \"robot_T_landmark\": " + pose + "}")
+  EXPECT_NE(readings_error("{\"payload\": \"" + std::string(test::kFridgeText) + "\", \"map_T_landmark\": " +
+                           pose + ", \"map_T_robot\": " + pose + ", \"robot_T_landmark\": " + pose + "}")
                 .find("either map_T_landmark or"),
             std::string::npos);
   EXPECT_NE(readings_error("{\"payload\": \"" + std::string(test::kFridgeText) +
                            "\", \"map_T_landmark\": {\"xyz\": [1, 2, 3], \"quat\": [0, 0, 0, 3]}}")
                 .find("in.jsonl:1: /map_T_landmark/quat: norm 3"),
             std::string::npos);
-  EXPECT_NE(readings_error(std::string(test::kFridgeText) + "\nOb_Mark:garbage\n").find("in.jsonl:2: payload"),
-            std::string::npos);
+  EXPECT_NE(
+      readings_error(std::string(test::kFridgeText) + "\nOb_Mark:garbage\n").find("in.jsonl:2: payload"),
+      std::string::npos);
 }
 
 }  // namespace

@@ -109,6 +109,10 @@ double edge_position(Darkness darkness, int a, int b) {
 
 // Runs the CLI with `args` (shell words), stderr/stdout to `log`; returns its exit code.
 inline int run_cli(const std::string& args, const fs::path& log) {
+  if (!fs::exists(QRL_CLI_PATH)) {
+    ADD_FAILURE() << "the CLI is not built: " << QRL_CLI_PATH << " (build the target qrlandmark_cli)";
+    return -1;
+  }
   const std::string cmd = std::string(QRL_CLI_PATH) + " " + args + " >" + log.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;

@@ -98,8 +98,8 @@ TEST(Pdf, A3PageAtTrueScaleWithCaption) {
   const cv::Mat page = render_pdf(path, 300, dir);
   ASSERT_FALSE(page.empty());
   const FrameMeasure f = measure_frame(page, 300, 1.0);
-  std::printf("[ measured ] A3 PDF at 300 dpi: frame %.3f x %.3f mm, centre (%.3f, %.3f) mm\n", f.side_x, f.side_y,
-              f.centre_x, f.centre_y);
+  std::printf("[ measured ] A3 PDF at 300 dpi: frame %.3f x %.3f mm, centre (%.3f, %.3f) mm\n", f.side_x,
+              f.side_y, f.centre_x, f.centre_y);
   EXPECT_NEAR(f.side_x, 143.0, 0.2);
   EXPECT_NEAR(f.side_y, 143.0, 0.2);
   EXPECT_NEAR(f.centre_x, 148.5, 0.2);  // centred on the sheet
@@ -207,32 +207,48 @@ TEST(Pdf, CaptionThatCannotFitIsRefused) {
 struct Box {
   double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
 };
-// (Hand-parsed: libstdc++'s recursive std::regex overflows the stack on long path data.)
+// The paths' extents, cubic Beziers sampled along the curve (control points lie off it). Hand-parsed:
+// libstdc++'s recursive std::regex overflows the stack on long path data.
 std::vector<Box> path_boxes(const std::string& svg) {
   std::vector<Box> boxes;
   for (std::size_t at = svg.find("<path"); at != std::string::npos; at = svg.find("<path", at + 1)) {
     const std::size_t end_tag = svg.find('>', at);
     const std::size_t d = svg.find(" d=\"", at);
     if (d == std::string::npos || d > end_tag) continue;
-    const std::size_t d_end = svg.find('"', d + 4);
+    std::istringstream in(svg.substr(d + 4, svg.find('"', d + 4) - d - 4));
     Box b;
-    int k = 0;
-    const char* p = svg.c_str() + d + 4;
-    const char* const stop = svg.c_str() + d_end;
-    while (p < stop) {
-      if (!(std::isdigit(static_cast<unsigned char>(*p)) || *p == '-' || *p == '.')) {
-        ++p;
+    auto add = [&](double x, double y) {
+      b.x0 = std::min(b.x0, x);
+      b.x1 = std::max(b.x1, x);
+      b.y0 = std::min(b.y0, y);
+      b.y1 = std::max(b.y1, y);
+    };
+    double cx = 0, cy = 0;  // current point
+    std::string token;
+    char command = 'M';
+    std::vector<double> nums;
+    while (in >> token) {
+      if (std::isalpha(static_cast<unsigned char>(token[0]))) {
+        command = token[0];
+        nums.clear();
         continue;
       }
-      char* next = nullptr;
-      const double v = std::strtod(p, &next);
-      p = next;
-      if (k++ % 2 == 0) {
-        b.x0 = std::min(b.x0, v);
-        b.x1 = std::max(b.x1, v);
-      } else {
-        b.y0 = std::min(b.y0, v);
-        b.y1 = std::max(b.y1, v);
+      nums.push_back(std::stod(token));
+      if ((command == 'M' || command == 'L') && nums.size() == 2) {
+        cx = nums[0];
+        cy = nums[1];
+        add(cx, cy);
+        nums.clear();
+      } else if (command == 'C' && nums.size() == 6) {
+        for (int k = 1; k <= 64; ++k) {
+          const double t = k / 64.0, u = 1 - t;
+          const double w0 = u * u * u, w1 = 3 * u * u * t, w2 = 3 * u * t * t, w3 = t * t * t;
+          add(w0 * cx + w1 * nums[0] + w2 * nums[2] + w3 * nums[4],
+              w0 * cy + w1 * nums[1] + w2 * nums[3] + w3 * nums[5]);
+        }
+        cx = nums[4];
+        cy = nums[5];
+        nums.clear();
       }
     }
     boxes.push_back(b);

@@ -104,8 +104,8 @@ TEST_F(Png600, RingRadiiCentreAndNotch) {
   const double in_l = p.edge_x(mid_row, -115, -105), in_r = p.edge_x(mid_row, 105, 115);
   const double out_b = p.edge_y(mid_col, -146, -135), in_b = p.edge_y(mid_col, -115, -105);
   const double out_t = p.edge_y(mid_col, 146, 135);
-  std::printf("[ measured ] 600 dpi PNG: ring radii %.4f / %.4f mm, centre offset %.4f mm\n", (in_r - in_l) / 2,
-              (out_r - out_l) / 2, (out_r + out_l) / 2);
+  std::printf("[ measured ] 600 dpi PNG: ring radii %.4f / %.4f mm, centre offset %.4f mm\n",
+              (in_r - in_l) / 2, (out_r - out_l) / 2, (out_r + out_l) / 2);
   EXPECT_NEAR((out_r - out_l) / 2, 140.0, 0.2);
   EXPECT_NEAR((in_r - in_l) / 2, 110.0, 0.2);
   EXPECT_NEAR((out_r + out_l) / 2, 0.0, 0.1);  // the rings' centre is the image centre
@@ -173,7 +173,7 @@ TEST(Png, EveryVersionDecodesAtLowResolution) {
 }
 
 // Every pixel whose neighbourhood holds one ink only has exactly that ink's colour; every other
-// pixel has the coverage that supersampling the pattern predicts.
+// pixel has the coverage that supersampling the pattern predicts (to 1/16 px per edge: 24/255).
 void expect_png_matches_ink(const Pattern& pattern, double dpi) {
   const TempDir dir;
   const auto path = dir / "ink.png";
@@ -200,6 +200,7 @@ void expect_png_matches_ink(const Pattern& pattern, double dpi) {
   // {o} at pixel coordinates (col u, row v): x = (c - v) pitch, y = (c - u) pitch.
   auto ink = [&](double u, double v) { return pattern.ink((c - v) * pitch, (c - u) * pitch); };
   long interior = 0, edge = 0, bad = 0;
+  double worst = 0;  // largest edge-pixel difference, grey levels
   for (int i = 0; i < grid.size; ++i) {
     for (int j = 0; j < grid.size; ++j) {
       const cv::Vec4b got = img.at<cv::Vec4b>(i, j);
@@ -215,27 +216,31 @@ void expect_png_matches_ink(const Pattern& pattern, double dpi) {
           ADD_FAILURE() << "pixel (" << i << ", " << j << ") " << got << " != " << want;
         continue;
       }
-      // Edge pixel: compare the premultiplied grey-level coverage with 8 x 8 supersampling.
+      // Edge pixel: compare the premultiplied coverage with 16 x 16 supersampling of ink().
       ++edge;
+      constexpr int kSs = 16;
       double want[4] = {0, 0, 0, 0};
-      for (int a = 0; a < 8; ++a) {
-        for (int b = 0; b < 8; ++b) {
-          const cv::Vec4b s = colour_of(ink(j - 0.5 + (a + 0.5) / 8, i - 0.5 + (b + 0.5) / 8));
-          for (int k = 0; k < 3; ++k) want[k] += s[k] * (s[3] / 255.0) / 64;
-          want[3] += s[3] / 64.0;
+      for (int a = 0; a < kSs; ++a) {
+        for (int b = 0; b < kSs; ++b) {
+          const cv::Vec4b s = colour_of(ink(j - 0.5 + (a + 0.5) / kSs, i - 0.5 + (b + 0.5) / kSs));
+          for (int k = 0; k < 3; ++k) want[k] += s[k] * (s[3] / 255.0) / (kSs * kSs);
+          want[3] += s[3] / double(kSs * kSs);
         }
       }
       for (int k = 0; k < 4; ++k) {
         const double premultiplied = k < 3 ? got[k] * (got[3] / 255.0) : got[3];
-        if (std::fabs(premultiplied - want[k]) > 40 && ++bad <= 5) {
+        worst = std::max(worst, std::fabs(premultiplied - want[k]));
+        if (std::fabs(premultiplied - want[k]) > 24 && ++bad <= 5) {
           ADD_FAILURE() << "edge pixel (" << i << ", " << j << ") channel " << k << ": " << premultiplied
                         << " vs supersampled " << want[k];
         }
       }
     }
   }
-  std::printf("[ measured ] %g dpi PNG vs ink(): %ld interior pixels exact, %ld edge pixels within 40/255, %ld bad\n",
-              dpi, interior, edge, bad);
+  std::printf(
+      "[ measured ] %g dpi PNG vs ink(): %ld interior pixels exact, %ld edge pixels within %.1f/255 of 16x16 "
+      "supersampling, %ld bad\n",
+      dpi, interior, edge, worst, bad);
   EXPECT_EQ(bad, 0);
   EXPECT_GT(interior, 10 * edge) << "the check must cover most of the image";
 }

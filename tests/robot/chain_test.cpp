@@ -18,7 +18,8 @@ Eigen::Vector3d rotation_log(const Eigen::Matrix3d& R) {
 Eigen::Isometry3d random_isometry(std::mt19937& rng) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::Quaterniond(Eigen::Vector4d(u(rng), u(rng), u(rng), u(rng)).normalized()).toRotationMatrix();
+  T.linear() =
+      Eigen::Quaterniond(Eigen::Vector4d(u(rng), u(rng), u(rng), u(rng)).normalized()).toRotationMatrix();
   T.translation() << u(rng), u(rng), u(rng);
   return T;
 }
@@ -47,7 +48,7 @@ TEST(DHLink, StandardMatchesTextbookMatrix) {
     Eigen::Matrix4d M;
     M << std::cos(t), -std::sin(t) * std::cos(al), std::sin(t) * std::sin(al), l.a * std::cos(t),  //
         std::sin(t), std::cos(t) * std::cos(al), -std::cos(t) * std::sin(al), l.a * std::sin(t),   //
-        0, std::sin(al), std::cos(al), l.d,                                                       //
+        0, std::sin(al), std::cos(al), l.d,                                                        //
         0, 0, 0, 1;
     EXPECT_LT((l.transform(q).matrix() - M).norm(), 1e-12);
   }
@@ -60,7 +61,7 @@ TEST(DHLink, ModifiedMatchesCraigMatrix) {
     const DHLink l = DHLink::prismatic(u(rng), u(rng), u(rng), u(rng), DHConvention::kModified);
     const double q = u(rng), t = l.theta, al = l.alpha, d = l.d + q;
     Eigen::Matrix4d M;
-    M << std::cos(t), -std::sin(t), 0, l.a,                                                       //
+    M << std::cos(t), -std::sin(t), 0, l.a,                                                        //
         std::sin(t) * std::cos(al), std::cos(t) * std::cos(al), -std::sin(al), -std::sin(al) * d,  //
         std::sin(t) * std::sin(al), std::cos(t) * std::sin(al), std::cos(al), std::cos(al) * d,    //
         0, 0, 0, 1;
@@ -194,8 +195,8 @@ TEST(Compose, CarriesToolFramesAndArmMounts) {
   const Chain base = mobile_base_chain();
   const Chain with_tool = compose(base, tool);
   const Eigen::Vector3d q(0.2, 1.0, 0.3);
-  EXPECT_LT((with_tool.base_T_end(q).translation() - (mobile_base_forward(q).translation() +
-                                                      Eigen::Vector3d(0, 0, 0.2)))
+  EXPECT_LT((with_tool.base_T_end(q).translation() -
+             (mobile_base_forward(q).translation() + Eigen::Vector3d(0, 0, 0.2)))
                 .norm(),
             1e-12);
 }

@@ -92,7 +92,8 @@ TEST(DiffDrive, WheelTravelOdometryEqualsTheArcOfTheTwist) {
   const Twist2 t{0.35, -0.6};
   const WheelSpeeds w = dd.to_wheels(t);
   const double dt = 0.7, r = dd.params().wheel_radius;
-  const Pose2 a = integrate_wheel_travel({0, 0, 1}, r * w.left * dt, r * w.right * dt, dd.params().track_width);
+  const Pose2 a =
+      integrate_wheel_travel({0, 0, 1}, r * w.left * dt, r * w.right * dt, dd.params().track_width);
   const Pose2 b = integrate_arc({0, 0, 1}, t, dt);
   EXPECT_LT(pose_error(a, b), 1e-14);
 }
