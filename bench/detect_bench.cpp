@@ -4,7 +4,7 @@
 // Gaussian noise sigma 4. AprilTag runs on the same scene with a tag36h11 of the same 143 mm black
 // square at the same pose (rendered like the evaluation's, apps/qrlandmark/eval_detect_apriltag.hpp).
 //
-//   qrl_bench --benchmark_filter='Detect|AprilTag|Zxing' --benchmark_repetitions=5 \
+//   qrl_bench --benchmark_filter='Detect|AprilTag|Zxing' --benchmark_repetitions=5
 //             --benchmark_report_aggregates_only=true
 //
 // Arguments: width (640 or 1280), dist_dm (landmark distance in decimetres; 0 = no landmark),

@@ -110,7 +110,9 @@ TEST_F(EvalDetect, QuickRunWritesCompleteCsv) {
   }
   // Each image's success implies the earlier stage; a decode or a frame needs a found ring.
   for (std::size_t r = 0; r < images.rows.size(); ++r) {
-    if (images.num(r, "frame_ok") == 1 || images.num(r, "decoded") == 1) EXPECT_EQ(images.num(r, "ring_found"), 1) << r;
+    if (images.num(r, "frame_ok") == 1 || images.num(r, "decoded") == 1) {
+      EXPECT_EQ(images.num(r, "ring_found"), 1) << r;
+    }
     EXPECT_GE(images.num(r, "cpu_ms"), 0);
     const double bytes = images.num(r, "payload_bytes");
     EXPECT_TRUE(bytes == 93 || (bytes >= 36 && bytes <= 99)) << bytes;
