@@ -10,6 +10,8 @@ if(QRL_SANITIZE)
   target_compile_options(qrl_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                          -fno-sanitize-recover=undefined)
   target_link_options(qrl_build_flags INTERFACE -fsanitize=address,undefined)
+  # GCC 12 reports false -Wmaybe-uninitialized inside libstdc++ (<regex>) under the sanitizers.
+  target_compile_options(qrl_build_flags INTERFACE -Wno-error=maybe-uninitialized)
 endif()
 
 # qrl_stage(NAME DEPS ...): the library of one pipeline stage, built from src/NAME/*.cpp.

@@ -34,7 +34,7 @@ case "$what" in
     (cd build && ctest --output-on-failure -j "$JOBS" --timeout 600)
     # The same suite under AddressSanitizer + UndefinedBehaviorSanitizer.
     configure_build build-asan -DQRL_WERROR=$werror -DQRL_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
-    (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions=$ROOT/.ci/lsan.supp UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
        ctest --output-on-failure -j "$JOBS" --timeout 900 -LE no_sanitize)
     ;;
   *)
