@@ -22,7 +22,8 @@ void BM_Render(benchmark::State& state) {
   const camera::Camera cam = camera::paper_camera();
   const double distance = static_cast<double>(state.range(0)) / 100.0;
   // A typical, not a special, view: turned and tilted a little, off the centre.
-  const imaging::SceneLandmark lm{&pattern, imaging::view_pose(distance, deg2rad(25), deg2rad(8), deg2rad(5), {23.3, -11.7})};
+  const imaging::SceneLandmark lm{
+      &pattern, imaging::view_pose(distance, deg2rad(25), deg2rad(8), deg2rad(5), {23.3, -11.7})};
   imaging::RenderOptions o;
   if (state.range(1) == 1) {
     o.defocus_sigma_px = 1.0;

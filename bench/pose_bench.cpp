@@ -3,7 +3,8 @@
 //
 //   qrl_bench --benchmark_filter='Pose' --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 //
-// PoseClosedForm: the paper's closed form alone (section 2). PoseEstimate: closed form + refinement with both
+// PoseClosedForm: the paper's closed form alone (section 2) as estimate() runs it (4 points: A's null vector
+// by QR); PoseClosedFormSvd: the same with A's full SVD and the conditioning report. PoseEstimate: closed form + refinement with both
 // branches, the ambiguity test and the covariance (what the detector calls). PoseIppe: our IPPE alone.
 // PoseOpenCvIppeSquare / PoseOpenCvIterative: cv::solvePnP with SOLVEPNP_IPPE_SQUARE (the corners reordered
 // as it needs) and SOLVEPNP_ITERATIVE (no initial guess).
@@ -67,7 +68,21 @@ const Inputs& inputs() {
   return in;
 }
 
+// As estimate() runs it: A's null vector by QR (exact for 4 points), no conditioning report.
 void PoseClosedForm(benchmark::State& state) {
+  const Inputs& in = inputs();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const auto& px = in.px[i++ % in.px.size()];
+    auto r = pose::from_homography({.image_px = px, .landmark_points = in.corners, .K = in.K},
+                                   {.report_conditioning = false});
+    benchmark::DoNotOptimize(r);
+  }
+}
+BENCHMARK(PoseClosedForm);
+
+// The paper as printed: the SVD of the stacked 12x9 A, with its singular values reported.
+void PoseClosedFormSvd(benchmark::State& state) {
   const Inputs& in = inputs();
   std::size_t i = 0;
   for (auto _ : state) {
@@ -76,7 +91,7 @@ void PoseClosedForm(benchmark::State& state) {
     benchmark::DoNotOptimize(r);
   }
 }
-BENCHMARK(PoseClosedForm);
+BENCHMARK(PoseClosedFormSvd);
 
 void PoseEstimate(benchmark::State& state) {
   const Inputs& in = inputs();

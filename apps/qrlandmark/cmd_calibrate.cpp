@@ -266,8 +266,8 @@ void run_extrinsics(const ExtrinsicsFlags& f) {
   double worst_rot = 0, worst_xy = 0;
   for (double e : r.rotation_residuals) worst_rot = std::max(worst_rot, e);
   for (const Eigen::Vector2d& e : r.xy_residuals) worst_xy = std::max(worst_xy, e.norm());
-  std::printf("  residuals: rotation max %.3f deg, x-y max %.4f m, z spread %.4f m, x-y condition %.2f\n",
-              qrl::rad2deg(worst_rot), worst_xy, r.z_spread, r.xy_condition);
+  std::printf("  residuals: rotation max %.3f deg, x-y max %.4f m, z spread %.4f m; x-y noise gain %.2f\n",
+              qrl::rad2deg(worst_rot), worst_xy, r.z_spread, r.xy_noise_gain);
   std::cout << "  urdf: " << cb::urdf_origin(r.robot_T_cam) << "\n";
 
   // Step 5: the joint refinement on every view's corners (separate step; --no-refine skips it).

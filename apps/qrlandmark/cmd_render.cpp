@@ -5,13 +5,12 @@
 // Exit codes: 0 written; 1 runtime failure (unreadable camera, background or payload file, a payload
 // file that does not parse, a failed write); 2 usage error (a bad option value, a --payload that
 // does not parse).
-#include <nlohmann/json.hpp>
-
 #include <Eigen/Geometry>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
@@ -56,16 +55,22 @@ void need_count(const std::vector<double>& v, const char* flag, std::initializer
       return;
     }
   }
-  throw UsageError(std::string(flag) + ": expected " + form + ", got " + std::to_string(v.size()) + " value(s)");
+  throw UsageError(std::string(flag) + ": expected " + form + ", got " + std::to_string(v.size()) +
+                   " value(s)");
 }
 
 // RenderOptions::validate names a field; the user knows the flag.
 std::string flag_of(const std::string& why) {
-  static const std::pair<const char*, const char*> kFlags[] = {
-      {"noise_sigma", "--noise"},       {"shot_noise", "--shot-noise"},   {"gamma", "--gamma"},
-      {"exposure_gain", "--exposure"},  {"defocus_sigma_px", "--blur"},   {"motion_blur", "--motion-blur"},
-      {"jpeg_quality", "--jpeg"},       {"vignette", "--vignette"},       {"illumination_gradient", "--gradient"},
-      {"background_level", "--background-level"}};
+  static const std::pair<const char*, const char*> kFlags[] = {{"noise_sigma", "--noise"},
+                                                               {"shot_noise", "--shot-noise"},
+                                                               {"gamma", "--gamma"},
+                                                               {"exposure_gain", "--exposure"},
+                                                               {"defocus_sigma_px", "--blur"},
+                                                               {"motion_blur", "--motion-blur"},
+                                                               {"jpeg_quality", "--jpeg"},
+                                                               {"vignette", "--vignette"},
+                                                               {"illumination_gradient", "--gradient"},
+                                                               {"background_level", "--background-level"}};
   for (const auto& [field, flag] : kFlags) {
     if (why.find(field) != std::string::npos) return flag;
   }
@@ -131,7 +136,8 @@ void run(const Flags& f) {
       offset = {f.offset[0], f.offset[1]};
     }
     const double pitch = f.view.size() == 4 ? f.view[2] : 0.0, roll = f.view.size() == 4 ? f.view[3] : 0.0;
-    cam_T_o = im::view_pose(f.view[0], qrl::deg2rad(f.view[1]), qrl::deg2rad(pitch), qrl::deg2rad(roll), offset, &cam);
+    cam_T_o = im::view_pose(f.view[0], qrl::deg2rad(f.view[1]), qrl::deg2rad(pitch), qrl::deg2rad(roll),
+                            offset, &cam);
   } else {
     need_count(f.pose, "--pose", {6}, "TX,TY,TZ,RX,RY,RZ (metres, rotation vector in radians)");
     const Eigen::Vector3d rv(f.pose[3], f.pose[4], f.pose[5]);
@@ -167,11 +173,13 @@ void run(const Flags& f) {
     o.background = im::Background::Clutter;
   } else {
     if (!fs::is_regular_file(f.background)) {
-      throw UsageError("--background '" + f.background + "': neither flat, clutter nor an existing image file");
+      throw UsageError("--background '" + f.background +
+                       "': neither flat, clutter nor an existing image file");
     }
     o.background = im::Background::Image;
     o.background_image = cv::imread(f.background, f.color ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE);
-    if (o.background_image.empty()) throw qrl::Error("--background '" + f.background + "': not a readable image");
+    if (o.background_image.empty())
+      throw qrl::Error("--background '" + f.background + "': not a readable image");
   }
   if (const std::string why = o.validate(); !why.empty()) throw UsageError(flag_of(why) + ": " + why);
 
@@ -201,8 +209,9 @@ void run(const Flags& f) {
                  {"distortion_model", "plumb_bob"},
                  {"D", std::vector<double>(cam.dist.begin(), cam.dist.end())}};
   j["cam_T_landmark"] = {{"R", matrix_rows(t.cam_T_landmark.linear())},
-                         {"t", {t.cam_T_landmark.translation().x(), t.cam_T_landmark.translation().y(),
-                                t.cam_T_landmark.translation().z()}}};
+                         {"t",
+                          {t.cam_T_landmark.translation().x(), t.cam_T_landmark.translation().y(),
+                           t.cam_T_landmark.translation().z()}}};
   j["distance_m"] = t.cam_T_landmark.translation().norm();
   nlohmann::json corners = nlohmann::json::array();
   for (const auto& c : t.corners_px) corners.push_back(point(c));
@@ -233,49 +242,62 @@ void run(const Flags& f) {
   msg << "qrlandmark: wrote " << out.string() << " and " << json_path.string() << " (" << cam.width << "x"
       << cam.height << ", landmark at " << t.cam_T_landmark.translation().norm() << " m)";
   std::cerr << msg.str() << "\n";
-  if (!t.in_view) qrl::cli::warn(t.in_front ? "the frame is not entirely inside the image" : "the landmark is behind the camera");
+  if (!t.in_view)
+    qrl::cli::warn(t.in_front ? "the frame is not entirely inside the image"
+                              : "the landmark is behind the camera");
 }
 
 const qrl::cli::Registrar registrar(40, [](CLI::App& root) {
   auto f = std::make_shared<Flags>();
-  CLI::App* cmd = root.add_subcommand("render", "Render a camera image of a landmark, with ground truth (JSON)");
+  CLI::App* cmd =
+      root.add_subcommand("render", "Render a camera image of a landmark, with ground truth (JSON)");
   auto* payload = cmd->add_option("--payload", f->payload, "Payload text (parsed strictly)");
-  auto* payload_file = cmd->add_option("--payload-file", f->payload_file, "Payload text file; one trailing newline is ignored");
+  auto* payload_file = cmd->add_option("--payload-file", f->payload_file,
+                                       "Payload text file; one trailing newline is ignored");
   payload->excludes(payload_file);
   payload_file->excludes(payload);
   cmd->add_option("--scale", f->scale, "Print scale of the landmark (1 = true scale, 0.7 = the A4 variant)")
       ->capture_default_str();
   cmd->add_option("--ring-color", f->ring_colour, "Ring colour: a name or #rrggbb (rendered with --color)")
       ->capture_default_str();
-  cmd->add_option("--camera", f->camera, "Camera: 'paper' (640x480, f = 865 px) or a ROS camera_info YAML file")
+  cmd->add_option("--camera", f->camera,
+                  "Camera: 'paper' (640x480, f = 865 px) or a ROS camera_info YAML file")
       ->capture_default_str();
-  auto* view = cmd->add_option("--view", f->view,
-                               "DIST,YAW_DEG[,PITCH_DEG,ROLL_DEG]: landmark at DIST metres on the optical axis, "
-                               "head-on at 0 angles (docs/imaging.md)")
-                   ->delimiter(',');
-  auto* pose = cmd->add_option("--pose", f->pose,
-                               "TX,TY,TZ,RX,RY,RZ: cam_T_landmark, translation in metres and rotation vector in "
-                               "radians")
-                   ->delimiter(',');
+  auto* view =
+      cmd->add_option("--view", f->view,
+                      "DIST,YAW_DEG[,PITCH_DEG,ROLL_DEG]: landmark at DIST metres on the optical axis, "
+                      "head-on at 0 angles (docs/imaging.md)")
+          ->delimiter(',');
+  auto* pose =
+      cmd->add_option("--pose", f->pose,
+                      "TX,TY,TZ,RX,RY,RZ: cam_T_landmark, translation in metres and rotation vector in "
+                      "radians")
+          ->delimiter(',');
   view->excludes(pose);
   pose->excludes(view);
-  cmd->add_option("--offset", f->offset, "DU,DV: with --view, put the centre DU,DV pixels from the principal point")
+  cmd->add_option("--offset", f->offset,
+                  "DU,DV: with --view, put the centre DU,DV pixels from the principal point")
       ->delimiter(',');
   cmd->add_option("--blur", f->blur, "Defocus: Gaussian sigma in pixels")->capture_default_str();
-  cmd->add_option("--motion-blur", f->motion, "LENGTH_PX,ANGLE_DEG: linear motion blur (angle from +x towards +y)")
+  cmd->add_option("--motion-blur", f->motion,
+                  "LENGTH_PX,ANGLE_DEG: linear motion blur (angle from +x towards +y)")
       ->delimiter(',');
   cmd->add_option("--noise", f->noise, "Gaussian read noise sigma in grey levels")->capture_default_str();
-  cmd->add_option("--shot-noise", f->shot, "Shot noise: variance = K x signal (grey levels)")->capture_default_str();
+  cmd->add_option("--shot-noise", f->shot, "Shot noise: variance = K x signal (grey levels)")
+      ->capture_default_str();
   cmd->add_option("--gamma", f->gamma, "Tone curve: out = 255 (in/255)^(1/gamma)")->capture_default_str();
   cmd->add_option("--exposure", f->exposure, "Exposure gain (1 = ink 30, paper 220)")->capture_default_str();
-  cmd->add_option("--gradient", f->gradient, "GX[,GY]: illumination changes by GX across the width (and GY the height)")
+  cmd->add_option("--gradient", f->gradient,
+                  "GX[,GY]: illumination changes by GX across the width (and GY the height)")
       ->delimiter(',');
-  cmd->add_option("--vignette", f->vignette, "Brightness fall-off at the image corners (0..0.99)")->capture_default_str();
+  cmd->add_option("--vignette", f->vignette, "Brightness fall-off at the image corners (0..0.99)")
+      ->capture_default_str();
   cmd->add_option("--jpeg", f->jpeg, "JPEG quality 1..100 (0 = no JPEG round trip)")->capture_default_str();
   cmd->add_option("--background", f->background, "flat, clutter, or an image file")->capture_default_str();
   cmd->add_option("--background-level", f->background_level, "Grey level of the flat background")
       ->capture_default_str();
-  f->seed_opt = cmd->add_option("--seed", f->seed, "Seed of the noise and the clutter")->capture_default_str();
+  f->seed_opt =
+      cmd->add_option("--seed", f->seed, "Seed of the noise and the clutter")->capture_default_str();
   cmd->add_flag("--color", f->color, "Colour (BGR) output; the rings in their colour");
   cmd->add_option("-o,--output", f->output, "Output PNG; the ground truth goes to the same name with .json")
       ->required();

@@ -127,6 +127,9 @@ struct ExtrinsicsResult {
   std::vector<Eigen::Vector2d> xy_residuals;
   std::vector<double> z_residuals;
   double xy_condition = 0.0;  // condition number of the stacked (RR_R* - I) rows
+  // 1 / smallest singular value of those rows: metres of x-y error per metre of error in the right-hand
+  // side of (16); 1 / (2 sin(theta / 2)) for one rotation (5.7 at 10 deg, 2.4 at 25 deg).
+  double xy_noise_gain = 0.0;
   // Height of the camera's centre above the floor and above the robot's top (when H_R is known).
   double camera_height_above_floor = 0.0;
   std::optional<double> camera_height_above_top;

@@ -28,7 +28,7 @@ struct Undistorted {
                            // radius where the distortion polynomial folds back); `point` is the best
                            // estimate found
   int iterations = 0;
-  double residual = 0.0;   // |distort(point) - input| in normalised units at the end
+  double residual = 0.0;  // |distort(point) - input| in normalised units at the end
 };
 
 struct Camera {

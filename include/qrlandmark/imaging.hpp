@@ -1,15 +1,15 @@
 // qrlandmark imaging stage: the paper's Imaging module (section 4.1). Renders camera images of
 // landmarks with exact anti-aliasing and known ground truth.
 //
-// How (docs/imaging.md): for every pixel of a landmark's projected region, rays through sample
-// points of the pixel (lens distortion removed through the camera model) are intersected with the
-// landmark plane and the analytic ink marker::Pattern::ink evaluated there; pixels whose corners
-// disagree (edges) or whose footprint on the plane is larger than the pattern's finest feature are
-// supersampled (n-rooks grid, s x s samples, s adapted to the footprint), the others take one value.
-// The result is the pixel's area average of the printed pattern at any distance. Optics, lighting
-// and sensor effects are applied afterwards in the order: illumination gradient (scene), defocus and
-// motion blur (optics), vignette, exposure gain, shot + read noise (sensor), gamma, 8-bit
-// quantisation, JPEG.
+// How (docs/imaging.md): for every pixel of a landmark's projected region, rays through the pixel
+// (lens distortion removed through the camera model) are intersected with the landmark plane and the
+// analytic ink marker::Pattern::ink evaluated there. A pixel whose corners agree takes one value; a
+// pixel crossed by one edge gets its exact coverage (edge crossings and sagitta by bisection); other
+// pixels are supersampled (correlated multi-jittered, s x s, s adapted to the pixel's footprint on
+// the plane relative to the pattern's finest feature). The result is the pixel's area average of the
+// printed pattern at any distance. Optics, lighting and sensor effects follow in the order:
+// illumination gradient (scene), defocus and motion blur (optics), vignette, exposure gain, shot +
+// read noise (sensor), gamma, 8-bit quantisation, JPEG.
 #pragma once
 
 #include <Eigen/Geometry>
@@ -40,27 +40,27 @@ enum class Background {
 // and gamma = 1. Defaults: a clean, sharp grey render with the levels of FIELD.md's peer figures.
 struct RenderOptions {
   // --- scene
-  double ink_level = 30.0;         // black ink (frame, QR modules; the rings when they are black)
-  double paper_level = 220.0;      // white paper
-  double background_level = 128.0; // flat background
+  double ink_level = 30.0;          // black ink (frame, QR modules; the rings when they are black)
+  double paper_level = 220.0;       // white paper
+  double background_level = 128.0;  // flat background
   // Ring colour comes from the Pattern. A colour channel c in [0, 255] (reflectance) renders as
   // ink_level + (paper_level - ink_level) * c / 255; in grey output, c = the Rec. 601 luma.
-  bool color = false;              // BGR 8-bit output instead of grey
+  bool color = false;  // BGR 8-bit output instead of grey
   Background background = Background::Flat;
   cv::Mat background_image;        // for Background::Image: CV_8UC1 or CV_8UC3 (BGR), any size
   int clutter_shapes = 80;         // number of clutter shapes
   std::uint64_t clutter_seed = 1;  // clutter layout (kept apart from `seed` so a sequence of frames
                                    // can share a background and still have fresh noise)
 
-  // --- anti-aliasing: an edge pixel gets s x s samples, s from min to max as the pixel's footprint
-  // on the landmark plane grows relative to the pattern's finest feature (a QR module).
+  // --- anti-aliasing: a pixel that is not one clean edge gets s x s samples, s from min to max as the
+  // pixel's footprint on the landmark plane grows relative to the pattern's finest feature.
   int min_samples_per_axis = 8;
   int max_samples_per_axis = 32;
 
   // --- optics
-  double defocus_sigma_px = 0.0;      // Gaussian point-spread function, standard deviation (px)
-  double motion_blur_px = 0.0;        // linear motion blur over the exposure: length of the path (px)
-  double motion_blur_angle_rad = 0.0; // its direction in the image, from +x (right) towards +y (down)
+  double defocus_sigma_px = 0.0;       // Gaussian point-spread function, standard deviation (px)
+  double motion_blur_px = 0.0;         // linear motion blur over the exposure: length of the path (px)
+  double motion_blur_angle_rad = 0.0;  // its direction in the image, from +x (right) towards +y (down)
   // Camera motion during the exposure (optical frame, the camera's own velocity): the landmarks are
   // rendered at `motion_samples` instants spread over [-exposure/2, +exposure/2] about the given
   // pose and averaged (exact, spatially varying blur); the background gets the linear blur of a
@@ -88,7 +88,7 @@ struct RenderOptions {
 
 struct LandmarkTruth {
   Eigen::Isometry3d cam_T_landmark = Eigen::Isometry3d::Identity();  // at the middle of the exposure
-  std::array<Eigen::Vector2d, 4> corners_px{};  // P1..P4 (Geometry::corners()), distorted pixels
+  std::array<Eigen::Vector2d, 4> corners_px{};               // P1..P4 (Geometry::corners()), distorted pixels
   Eigen::Vector2d ring_center_px = Eigen::Vector2d::Zero();  // projection of the origin of {o}
   bool in_front = false;  // the frame's 4 corners are in front of the camera (z > 0)
   bool in_view = false;   // in_front and all 4 corners inside the image
@@ -104,7 +104,8 @@ struct Rendered {
 // options or a landmark without a pattern.
 Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
                 const RenderOptions& options = {});
-Rendered render(const camera::Camera& camera, const SceneLandmark& landmark, const RenderOptions& options = {});
+Rendered render(const camera::Camera& camera, const SceneLandmark& landmark,
+                const RenderOptions& options = {});
 
 // Ground truth alone (no image): corners and centre projected with distortion.
 LandmarkTruth ground_truth(const camera::Camera& camera, const SceneLandmark& landmark);

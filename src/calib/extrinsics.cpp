@@ -113,6 +113,7 @@ ExtrinsicsResult calibrate_extrinsics(const ExtrinsicsInput& in) {
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
   const Eigen::Vector2d xy = svd.solve(b);
   res.xy_condition = svd.singularValues()(0) / svd.singularValues()(1);
+  res.xy_noise_gain = 1.0 / svd.singularValues()(1);
   const Eigen::VectorXd r = A * xy - b;
   for (int k = 0; k < n; ++k) res.xy_residuals.emplace_back(r.segment<2>(2 * k));
 

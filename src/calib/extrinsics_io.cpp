@@ -141,6 +141,7 @@ std::string extrinsics_yaml(const ExtrinsicsResult& r, const ExtrinsicsInput& in
     << "  xy_residuals_m: " << xy_res << "\n"
     << "  z_residuals_m: " << seq(z_res.begin(), z_res.end()) << "\n"
     << "  xy_condition: " << num(r.xy_condition) << "\n"
+    << "  xy_noise_gain: " << num(r.xy_noise_gain) << "\n"
     << "  z_spread_m: " << num(r.z_spread) << "\n"
     << "  camera_height_above_floor: " << num(r.camera_height_above_floor) << "\n"
     << "  camera_height_above_top: "

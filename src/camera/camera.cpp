@@ -1,10 +1,11 @@
 // Pinhole + plumb_bob camera model (see include/qrlandmark/camera.hpp for the equations).
+#include "qrlandmark/camera.hpp"
+
 #include <Eigen/Dense>
 #include <cmath>
 #include <limits>
 #include <sstream>
 
-#include "qrlandmark/camera.hpp"
 #include "qrlandmark/common.hpp"
 
 namespace qrl::camera {
@@ -76,8 +77,8 @@ std::string Camera::validate() const {
   if (!(fx() > 0.0)) return "focal length fx = " + num(fx()) + " is not positive";
   if (!(fy() > 0.0)) return "focal length fy = " + num(fy()) + " is not positive";
   if (cx() < -0.5 || cx() > width - 0.5 || cy() < -0.5 || cy() > height - 0.5) {
-    return "principal point (" + num(cx()) + ", " + num(cy()) + ") lies outside the " + std::to_string(width) +
-           "x" + std::to_string(height) + " image";
+    return "principal point (" + num(cx()) + ", " + num(cy()) + ") lies outside the " +
+           std::to_string(width) + "x" + std::to_string(height) + " image";
   }
   for (std::size_t i = 0; i < dist.size(); ++i) {
     if (!std::isfinite(dist[i])) return "distortion coefficient " + std::to_string(i) + " is NaN or infinite";

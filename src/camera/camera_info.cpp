@@ -46,9 +46,11 @@ class Reader {
       if (!n[part]) fail(n.Mark(), key + "." + part, "missing");
     }
     const int r = scalar<int>(n["rows"], key + ".rows", "an integer");
-    if (r != rows) fail(n["rows"].Mark(), key + ".rows", "is " + std::to_string(r) + ", expected " + std::to_string(rows));
+    if (r != rows)
+      fail(n["rows"].Mark(), key + ".rows", "is " + std::to_string(r) + ", expected " + std::to_string(rows));
     const int c = scalar<int>(n["cols"], key + ".cols", "an integer");
-    if (c != cols) fail(n["cols"].Mark(), key + ".cols", "is " + std::to_string(c) + ", expected " + std::to_string(cols));
+    if (c != cols)
+      fail(n["cols"].Mark(), key + ".cols", "is " + std::to_string(c) + ", expected " + std::to_string(cols));
     const YAML::Node data = n["data"];
     if (!data.IsSequence()) fail(data.Mark(), key + ".data", "expected a sequence of numbers");
     if (data.size() != static_cast<std::size_t>(rows * cols)) {
@@ -99,7 +101,8 @@ Camera parse_camera_info(std::string_view yaml_text, std::string_view source_nam
     root = YAML::Load(std::string(yaml_text));
   } catch (const YAML::Exception& e) {
     std::string where{source_name};
-    if (!e.mark.is_null()) where += ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1);
+    if (!e.mark.is_null())
+      where += ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1);
     throw Error(where + ": not valid YAML: " + e.msg);
   }
   if (!root.IsMap()) throw Error(std::string(source_name) + ": not a camera_info file (expected a YAML map)");

@@ -57,8 +57,8 @@ cv::Mat make_clutter(int width, int height, std::uint64_t seed, int shapes, bool
       }
       cv::fillConvexPoly(img, poly, c, cv::LINE_AA, kShift);
     } else if (kind < 0.42) {  // axis-aligned filled square
-      cv::rectangle(img, fixed(cx - size / 2, cy - size / 2), fixed(cx + size / 2, cy + size / 2), c, cv::FILLED,
-                    cv::LINE_AA, kShift);
+      cv::rectangle(img, fixed(cx - size / 2, cy - size / 2), fixed(cx + size / 2, cy + size / 2), c,
+                    cv::FILLED, cv::LINE_AA, kShift);
     } else if (kind < 0.55) {  // disc, never concentric with another disc
       const double r = size / 2;
       const bool near_centre = std::any_of(discs.begin(), discs.end(), [&](const Disc& d) {
@@ -66,7 +66,8 @@ cv::Mat make_clutter(int width, int height, std::uint64_t seed, int shapes, bool
       });
       if (near_centre) continue;
       discs.push_back({cx, cy, r});
-      cv::circle(img, fixed(cx, cy), static_cast<int>(std::lround(r * kOne)), c, cv::FILLED, cv::LINE_AA, kShift);
+      cv::circle(img, fixed(cx, cy), static_cast<int>(std::lround(r * kOne)), c, cv::FILLED, cv::LINE_AA,
+                 kShift);
     } else if (kind < 0.75) {  // thick straight line (edges of shelves, cables, door frames)
       const double a = u(0, kPi), len = size * u(1.5, 4.0);
       const double dx = std::cos(a) * len / 2, dy = std::sin(a) * len / 2;
@@ -83,8 +84,8 @@ cv::Mat make_clutter(int width, int height, std::uint64_t seed, int shapes, bool
           const int glyphs = 2 + static_cast<int>(u(0, 6));
           for (int g = 0; g < glyphs; ++g) {
             const double gw = glyph_h * u(0.35, 0.8), gh = glyph_h * u(0.6, 1.0);
-            cv::rectangle(img, fixed(x, y + glyph_h - gh), fixed(x + gw, y + glyph_h), c, cv::FILLED, cv::LINE_AA,
-                          kShift);
+            cv::rectangle(img, fixed(x, y + glyph_h - gh), fixed(x + gw, y + glyph_h), c, cv::FILLED,
+                          cv::LINE_AA, kShift);
             x += gw + glyph_h * 0.2;
           }
           x += glyph_h * 0.7;

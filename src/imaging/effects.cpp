@@ -53,10 +53,10 @@ void scale_pixels(cv::Mat& image, F&& f) {
 // Inverse of the standard normal CDF: P. J. Acklam's rational approximation (relative error
 // 1.15e-9), polished by one Halley step on erfc.
 double inverse_normal_cdf(double p) {
-  static constexpr double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+  static constexpr double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
                                  1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
   static constexpr double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-                                 6.680131188771972e+01,  -1.328068155288572e+01};
+                                 6.680131188771972e+01, -1.328068155288572e+01};
   static constexpr double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
                                  -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
   static constexpr double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
@@ -87,7 +87,8 @@ const std::vector<float>& normal_table() {
   static const std::vector<float> table = [] {
     std::vector<float> t(1 << 16);
     for (std::size_t i = 0; i < t.size(); ++i) {
-      t[i] = static_cast<float>(inverse_normal_cdf((static_cast<double>(i) + 0.5) / static_cast<double>(t.size())));
+      t[i] = static_cast<float>(
+          inverse_normal_cdf((static_cast<double>(i) + 0.5) / static_cast<double>(t.size())));
     }
     return t;
   }();
@@ -129,7 +130,8 @@ void apply_effects(cv::Mat& image, const camera::Camera& camera, const RenderOpt
   }
   // Optics: defocus, then motion over the exposure.
   if (o.defocus_sigma_px > 0.0) {
-    cv::GaussianBlur(image, image, cv::Size(0, 0), o.defocus_sigma_px, o.defocus_sigma_px, cv::BORDER_REFLECT);
+    cv::GaussianBlur(image, image, cv::Size(0, 0), o.defocus_sigma_px, o.defocus_sigma_px,
+                     cv::BORDER_REFLECT);
   }
   if (o.motion_blur_px > 0.0) {
     cv::filter2D(image, image, -1, linear_blur_kernel(o.motion_blur_px, o.motion_blur_angle_rad),

@@ -20,14 +20,17 @@ bool finite_in(double v, double lo, double hi) { return std::isfinite(v) && v >=
 std::string RenderOptions::validate() const {
   if (!finite_in(ink_level, 0, 255)) return bad("ink_level", ink_level, "0..255 grey levels");
   if (!finite_in(paper_level, 0, 255)) return bad("paper_level", paper_level, "0..255 grey levels");
-  if (!finite_in(background_level, 0, 255)) return bad("background_level", background_level, "0..255 grey levels");
+  if (!finite_in(background_level, 0, 255))
+    return bad("background_level", background_level, "0..255 grey levels");
   if (background == Background::Image) {
     if (background_image.empty()) return "option background_image is empty although background = Image";
-    if (background_image.depth() != CV_8U || (background_image.channels() != 1 && background_image.channels() != 3)) {
+    if (background_image.depth() != CV_8U ||
+        (background_image.channels() != 1 && background_image.channels() != 3)) {
       return "option background_image must be 8-bit grey or BGR";
     }
   }
-  if (clutter_shapes < 0 || clutter_shapes > 100000) return bad("clutter_shapes", clutter_shapes, "0..100000");
+  if (clutter_shapes < 0 || clutter_shapes > 100000)
+    return bad("clutter_shapes", clutter_shapes, "0..100000");
   if (min_samples_per_axis < 2 || min_samples_per_axis > 64) {
     return bad("min_samples_per_axis", min_samples_per_axis, "2..64");
   }
@@ -36,7 +39,8 @@ std::string RenderOptions::validate() const {
   }
   if (!finite_in(defocus_sigma_px, 0, 100)) return bad("defocus_sigma_px", defocus_sigma_px, "0..100 px");
   if (!finite_in(motion_blur_px, 0, 500)) return bad("motion_blur_px", motion_blur_px, "0..500 px");
-  if (!std::isfinite(motion_blur_angle_rad)) return bad("motion_blur_angle_rad", motion_blur_angle_rad, "finite");
+  if (!std::isfinite(motion_blur_angle_rad))
+    return bad("motion_blur_angle_rad", motion_blur_angle_rad, "finite");
   if (!camera_velocity_mps.allFinite()) return "option camera_velocity_mps is not finite";
   if (!camera_angular_velocity_radps.allFinite()) return "option camera_angular_velocity_radps is not finite";
   if (!finite_in(exposure_s, 0, 10)) return bad("exposure_s", exposure_s, "0..10 s");

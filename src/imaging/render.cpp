@@ -1,13 +1,13 @@
-// The renderer: area sampling of the analytic landmark pattern through the camera model.
+// The renderer: area integration of the analytic landmark pattern through the camera model.
 //
 // Per frame: (1) every landmark's projected bounding box; (2) the rays of the pixel-corner lattice
 // over the union of the boxes (undistorted once per corner); (3) per landmark, the homogeneous plane
 // point of every lattice ray, and per lattice point the nearest hit (class = landmark and ink);
-// (4) per pixel: one value when the four corners agree, nothing finer than a pixel can hide in it
-// and no neighbour holds an edge; otherwise s x s correlated multi-jittered samples, each ray
-// intersected with every candidate landmark (nearest wins). Landmark samples carry their ink level,
-// background samples the background pixel, so the pixel is the exact area average up to the
-// sampling error of the (few) supersampled pixels.
+// (4) per pixel: one value when the four corners agree and nothing can hide between them; the exact
+// coverage of a single (straight or gently curved) edge; sub-cells treated the same way when the
+// pixel's footprint exceeds the coarse features; correlated multi-jittered samples otherwise.
+// Landmark coverage carries its ink level, background coverage the background pixel, so the pixel
+// is the area average of the scene. docs/imaging.md explains why each step is exact.
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -30,15 +30,14 @@ constexpr int kInks = 3;  // Paper, Black, Ring (Outside is "no hit")
 struct Prepared {
   const marker::Pattern* pattern = nullptr;
   int scene_index = 0;
-  Eigen::Matrix3d plane_from_norm;  // (X, Y, W) = M (x_n, y_n, 1): plane point (X/W, Y/W), depth 1/W
-  int x0 = 0, y0 = 0, x1 = -1, y1 = -1;  // pixel box, inclusive, clipped to the image
-  double fine_feature = 0;    // QR module
-  double coarse_feature = 0;  // the smallest feature outside the QR symbol
-  double qr_half = 0;         // half side of the QR symbol (plane, metres)
-  bool footprint_test = true; // false when no pixel's footprint can exceed the finest feature
+  Eigen::Matrix3d plane_from_norm;           // (X, Y, W) = M (x_n, y_n, 1): plane point (X/W, Y/W), depth 1/W
+  int x0 = 0, y0 = 0, x1 = -1, y1 = -1;      // pixel box, inclusive, clipped to the image
+  double fine_feature = 0;                   // QR module
+  double coarse_feature = 0;                 // the smallest feature outside the QR symbol
+  double qr_half = 0;                        // half side of the QR symbol (plane, metres)
+  bool footprint_test = true;                // false when no pixel's footprint can exceed the finest feature
   const Eigen::Vector3d* lattice = nullptr;  // M (n, 1) at the box's pixel corners, (x1-x0+2) per row
   int lattice_stride = 0;
-  bool contains(int x, int y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
   const Eigen::Vector3d& corner(int lx, int ly) const {  // lattice point (lx, ly) in image-lattice coords
     return lattice[static_cast<std::size_t>(ly - y0) * lattice_stride + (lx - x0)];
   }
@@ -115,10 +114,10 @@ double smallest_coarse_feature(const marker::Pattern& pattern) {
   const double corner_r = g.side() / std::sqrt(2.0);
   const double quiet = g.s(g.frame_side - 2 * g.frame_stroke - g.qr_side) / 2;
   const double notch_width = g.s(g.ring_inner_radius) * 2.0 * std::sin(g.notch_half_angle);
-  return std::min({g.s(g.frame_stroke), quiet, g.s(g.ring_inner_radius) - corner_r,
-                   g.s(g.ring_outer_radius - g.ring_inner_radius), g.s(g.notch_outer_radius - g.ring_inner_radius),
-                   g.s(g.ring_outer_radius - g.notch_outer_radius), notch_width,
-                   g.margin > 0 ? g.s(g.margin) : 1e300});
+  return std::min(
+      {g.s(g.frame_stroke), quiet, g.s(g.ring_inner_radius) - corner_r,
+       g.s(g.ring_outer_radius - g.ring_inner_radius), g.s(g.notch_outer_radius - g.ring_inner_radius),
+       g.s(g.ring_outer_radius - g.notch_outer_radius), notch_width, g.margin > 0 ? g.s(g.margin) : 1e300});
 }
 
 // What is known about one side of a pixel (shared by the two pixels it separates).
@@ -294,7 +293,8 @@ class Rasteriser {
         }
         Mix mix;
         pixel_ = {x, y};
-        const std::uint16_t corner[4] = {cls[i00], cls[i00 + 1], cls[i00 + lat_.stride + 1], cls[i00 + lat_.stride]};
+        const std::uint16_t corner[4] = {cls[i00], cls[i00 + 1], cls[i00 + lat_.stride + 1],
+                                         cls[i00 + lat_.stride]};
         shade(corner, is_edge, near_edge, mix);
         for (int i = 0; i < mix.n; ++i) {
           const double f = weight * mix.w[i];
@@ -352,13 +352,14 @@ class Rasteriser {
       if (fp.cells > 0 && fp.cells <= kMaxCells) {
         cells(fp.cells, corner, mix);
       } else {
-        supersample(pixel, std::clamp(fp.fine_samples, opt_.min_samples_per_axis, opt_.max_samples_per_axis), 1.0,
-                    mix);
+        supersample(pixel, std::clamp(fp.fine_samples, opt_.min_samples_per_axis, opt_.max_samples_per_axis),
+                    1.0, mix);
       }
       return;
     }
     if (is_edge) {
-      if (!single_edge(pixel, corner, true, 1.0, mix)) supersample(pixel, opt_.min_samples_per_axis, 1.0, mix);
+      if (!single_edge(pixel, corner, true, 1.0, mix))
+        supersample(pixel, opt_.min_samples_per_axis, 1.0, mix);
       return;
     }
     if (neighbour_edge && !midpoints_agree(pixel, corner[0])) {
@@ -384,22 +385,26 @@ class Rasteriser {
     for (int j = 0; j < m; ++j) {
       for (int i = 0; i < m; ++i) {
         const std::uint16_t c = q[j * st + i];
-        cell_edge[j * m + i] = q[j * st + i + 1] != c || q[(j + 1) * st + i] != c || q[(j + 1) * st + i + 1] != c;
+        cell_edge[j * m + i] =
+            q[j * st + i + 1] != c || q[(j + 1) * st + i] != c || q[(j + 1) * st + i + 1] != c;
       }
     }
     const double h = 1.0 / m, area = h * h;
     for (int j = 0; j < m; ++j) {
       for (int i = 0; i < m; ++i) {
         const Cell cell{i * h, j * h, h};
-        const std::uint16_t cc[4] = {q[j * st + i], q[j * st + i + 1], q[(j + 1) * st + i + 1], q[(j + 1) * st + i]};
+        const std::uint16_t cc[4] = {q[j * st + i], q[j * st + i + 1], q[(j + 1) * st + i + 1],
+                                     q[(j + 1) * st + i]};
         if (cell_edge[j * m + i]) {
-          if (!single_edge(cell, cc, false, area, mix)) supersample(cell, opt_.min_samples_per_axis, area, mix);
+          if (!single_edge(cell, cc, false, area, mix))
+            supersample(cell, opt_.min_samples_per_axis, area, mix);
           continue;
         }
         // A vertex can poke in from a neighbour cell with an edge, or from the next pixel.
         const bool border = i == 0 || j == 0 || i == m - 1 || j == m - 1;
-        const bool near_edge = (i > 0 && cell_edge[j * m + i - 1]) || (i + 1 < m && cell_edge[j * m + i + 1]) ||
-                               (j > 0 && cell_edge[(j - 1) * m + i]) || (j + 1 < m && cell_edge[(j + 1) * m + i]);
+        const bool near_edge =
+            (i > 0 && cell_edge[j * m + i - 1]) || (i + 1 < m && cell_edge[j * m + i + 1]) ||
+            (j > 0 && cell_edge[(j - 1) * m + i]) || (j + 1 < m && cell_edge[(j + 1) * m + i]);
         if ((border || near_edge) && !midpoints_agree(cell, cc[0])) {
           supersample(cell, opt_.min_samples_per_axis, area, mix);
         } else {
@@ -433,7 +438,7 @@ class Rasteriser {
     }
     if (front == 0) return {};
     if (front < 4) return {opt_.max_samples_per_axis, 0};  // the plane's horizon crosses the pixel
-    double extent = 0.0;  // the footprint's diameter
+    double extent = 0.0;                                   // the footprint's diameter
     for (int i = 0; i < 4; ++i) {
       for (int j = i + 1; j < 4; ++j) extent = std::max(extent, (q[i] - q[j]).squaredNorm());
     }
@@ -464,7 +469,8 @@ class Rasteriser {
   // edges, a third class), as shown by the side midpoints and the centre. Cell corners P0 (0,0),
   // P1 (1,0), P2 (1,1), P3 (0,1) in cell units; `corner` holds their classes in that order. With
   // `cached` (whole pixels only), side results are shared with the neighbours through the lattice.
-  bool single_edge(const Cell& cell, const std::uint16_t corner[4], bool cached, double area, Mix& mix) const {
+  bool single_edge(const Cell& cell, const std::uint16_t corner[4], bool cached, double area,
+                   Mix& mix) const {
     static constexpr double kP[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
     const auto f = [&](const Eigen::Vector2d& q) {
       const Eigen::Vector2d p = cell.at(q.x(), q.y());
@@ -488,8 +494,10 @@ class Rasteriser {
       static constexpr int kStart[4] = {0, 1, 3, 0}, kEnd[4] = {1, 2, 2, 3};
       const std::uint16_t c0 = corner[kStart[i]], c1 = corner[kEnd[i]];
       const auto point = [i](double t) {
-        return i == 0 ? Eigen::Vector2d(t, 0)
-                      : i == 1 ? Eigen::Vector2d(1, t) : i == 2 ? Eigen::Vector2d(t, 1) : Eigen::Vector2d(0, t);
+        return i == 0   ? Eigen::Vector2d(t, 0)
+               : i == 1 ? Eigen::Vector2d(1, t)
+               : i == 2 ? Eigen::Vector2d(t, 1)
+                        : Eigen::Vector2d(0, t);
       };
       SideCache local;
       SideCache& sc = cached ? side_cache(i) : local;
@@ -504,7 +512,7 @@ class Rasteriser {
       if (sc.mid != c0 && sc.mid != c1) return false;
       if (sc.state == 1) {
         double lo = sc.mid == c0 ? 0.5 : 0.0, hi = sc.mid == c0 ? 1.0 : 0.5;  // class c0 at lo
-        for (int it = 0; it < 9; ++it) {  // to 1/1024 of the side
+        for (int it = 0; it < 9; ++it) {                                      // to 1/1024 of the side
           const double m = (lo + hi) / 2;
           (f(point(m)) == c0 ? lo : hi) = m;
         }
@@ -578,12 +586,14 @@ class Rasteriser {
         ++counts[static_cast<int>(p.pattern->ink(m.x(a, b) * iw, m.y(a, b) * iw))];
       }
       for (int ink = 0; ink < kInks; ++ink) {
-        if (counts[ink]) mix.add(class_of(p.scene_index, static_cast<marker::Pattern::Ink>(ink)), w * counts[ink]);
+        if (counts[ink])
+          mix.add(class_of(p.scene_index, static_cast<marker::Pattern::Ink>(ink)), w * counts[ink]);
       }
       if (counts[3]) mix.add(0, w * counts[3]);
       return;
     }
-    for (const Eigen::Vector2f& ab : pattern) mix.add(classify(cell.a + cell.h * ab.x(), cell.b + cell.h * ab.y()), w);
+    for (const Eigen::Vector2f& ab : pattern)
+      mix.add(classify(cell.a + cell.h * ab.x(), cell.b + cell.h * ab.y()), w);
   }
 
   bool neighbour_edge(int ex, int ey, int uw, int uh) const {
@@ -633,7 +643,8 @@ class Rasteriser {
 
   std::span<const Eigen::Vector2f> pattern_for(int s, int x, int y) {
     const auto variant = static_cast<std::size_t>(
-        detail::mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) % kPatternVariants);
+        detail::mix((static_cast<std::uint64_t>(y) << 32) ^ static_cast<std::uint64_t>(x)) %
+        kPatternVariants);
     if (patterns_.size() <= static_cast<std::size_t>(s)) patterns_.resize(static_cast<std::size_t>(s) + 1);
     auto& bank = patterns_[static_cast<std::size_t>(s)];
     if (bank.empty()) {
@@ -675,7 +686,8 @@ void background_for(const camera::Camera& cam, const RenderOptions& o, int chann
       }
       if (src.cols != cam.width || src.rows != cam.height) {
         const bool shrink = src.cols > cam.width || src.rows > cam.height;
-        cv::resize(src, src, cv::Size(cam.width, cam.height), 0, 0, shrink ? cv::INTER_AREA : cv::INTER_LINEAR);
+        cv::resize(src, src, cv::Size(cam.width, cam.height), 0, 0,
+                   shrink ? cv::INTER_AREA : cv::INTER_LINEAR);
       }
       img8 = src;
       break;
@@ -686,7 +698,9 @@ void background_for(const camera::Camera& cam, const RenderOptions& o, int chann
 
 std::vector<std::array<float, 3>> make_levels(std::span<const SceneLandmark> scene, const RenderOptions& o) {
   std::vector<std::array<float, 3>> levels(1 + kInks * scene.size());
-  const auto lv = [&](double c) { return static_cast<float>(o.ink_level + (o.paper_level - o.ink_level) * c / 255.0); };
+  const auto lv = [&](double c) {
+    return static_cast<float>(o.ink_level + (o.paper_level - o.ink_level) * c / 255.0);
+  };
   for (std::size_t k = 0; k < scene.size(); ++k) {
     const marker::Rgb rc = scene[k].pattern->ring_colour();
     auto& paper = levels[1 + kInks * k + static_cast<int>(marker::Pattern::Ink::Paper)];
@@ -740,7 +754,8 @@ Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> lan
   const bool moving = options.exposure_s > 0.0 && (options.camera_velocity_mps.squaredNorm() > 0.0 ||
                                                    options.camera_angular_velocity_radps.squaredNorm() > 0.0);
   const int instants = moving ? options.motion_samples : 1;
-  const double fold_r = camera.has_distortion() ? fold_radius(camera) : std::numeric_limits<double>::infinity();
+  const double fold_r =
+      camera.has_distortion() ? fold_radius(camera) : std::numeric_limits<double>::infinity();
 
   // Step 1: per instant, the landmarks that can be seen and their pixel boxes.
   std::vector<std::vector<Prepared>> frames(static_cast<std::size_t>(instants));
@@ -776,7 +791,8 @@ Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> lan
         const double bound = 1.01 * std::sqrt(2.0) * reach * reach / (f * d);
         p.footprint_test = !(bound <= std::min(p.fine_feature, p.coarse_feature));
       }
-      ux0 = std::min(ux0, p.x0), uy0 = std::min(uy0, p.y0), ux1 = std::max(ux1, p.x1), uy1 = std::max(uy1, p.y1);
+      ux0 = std::min(ux0, p.x0), uy0 = std::min(uy0, p.y0), ux1 = std::max(ux1, p.x1),
+      uy1 = std::max(uy1, p.y1);
       frames[static_cast<std::size_t>(i)].push_back(std::move(p));
     }
   }

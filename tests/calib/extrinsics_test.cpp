@@ -145,6 +145,10 @@ TEST(Extrinsics, ExactRecoveryFromNoiselessPoses) {
         EXPECT_NEAR(*r.camera_height_above_top, 0.42 - s.H_R, 1e-12);
         EXPECT_EQ(r.rotation_residuals.size(), angles.size() + 1);
         EXPECT_EQ(r.xy_residuals.size(), angles.size());
+        if (angles.size() == 1) {
+          EXPECT_NEAR(r.xy_noise_gain, 1.0 / (2.0 * std::sin(std::abs(angles[0]) / 2.0)), 1e-9);
+          EXPECT_NEAR(r.xy_condition, 1.0, 1e-9);
+        }
       }
     }
   }

@@ -74,7 +74,8 @@ TEST_F(CameraInfoFile, RoundTripIsExactAndAtomic) {
   c.dist = {-0.123456789, 0.0987654321, 1e-4, -2.5e-5, 0.01};
   const fs::path path = dir_ / "cam.yaml";
   write_camera_info(c, path);
-  for (const auto& e : fs::directory_iterator(dir_)) EXPECT_EQ(e.path().filename(), "cam.yaml");  // no temp left
+  for (const auto& e : fs::directory_iterator(dir_))
+    EXPECT_EQ(e.path().filename(), "cam.yaml");  // no temp left
   const Camera back = read_camera_info(path);
   EXPECT_EQ(back.name, c.name);
   EXPECT_EQ(back.width, c.width);
@@ -129,17 +130,22 @@ std::string replace_once(std::string s, const std::string& from, const std::stri
 }
 
 TEST(CameraInfo, MalformedFilesNameFileKeyAndLine) {
-  const std::string k_data = "data: [875.70126, 0.00000, 196.82475, 0.00000, 871.03186, 222.42105, 0.00000, 0.00000, 1.00000]";
+  const std::string k_data =
+      "data: [875.70126, 0.00000, 196.82475, 0.00000, 871.03186, 222.42105, 0.00000, 0.00000, 1.00000]";
   const Malformed cases[] = {
-      {"missing key", "camera_matrix:\n  rows: 3\n  cols: 3\n  " + k_data + "\n", "", "camera_matrix", 1, "missing"},
-      {"wrong rows", "camera_matrix:\n  rows: 3", "camera_matrix:\n  rows: 4", "camera_matrix.rows", 5, "expected 3"},
-      {"wrong cols", "distortion_coefficients:\n  rows: 1\n  cols: 5", "distortion_coefficients:\n  rows: 1\n  cols: 4",
-       "distortion_coefficients.cols", 11, "expected 5"},
-      {"wrong count", "1.00000]\ndistortion_model", "]\ndistortion_model", "camera_matrix.data", 7, "expected 9 values, found 8"},
-      {"non-numeric", "875.70126, 0.00000", "eight-seven-five, 0.00000", "camera_matrix.data[0]", 7, "a number"},
+      {"missing key", "camera_matrix:\n  rows: 3\n  cols: 3\n  " + k_data + "\n", "", "camera_matrix", 1,
+       "missing"},
+      {"wrong rows", "camera_matrix:\n  rows: 3", "camera_matrix:\n  rows: 4", "camera_matrix.rows", 5,
+       "expected 3"},
+      {"wrong cols", "distortion_coefficients:\n  rows: 1\n  cols: 5",
+       "distortion_coefficients:\n  rows: 1\n  cols: 4", "distortion_coefficients.cols", 11, "expected 5"},
+      {"wrong count", "1.00000]\ndistortion_model", "]\ndistortion_model", "camera_matrix.data", 7,
+       "expected 9 values, found 8"},
+      {"non-numeric", "875.70126, 0.00000", "eight-seven-five, 0.00000", "camera_matrix.data[0]", 7,
+       "a number"},
       {"unknown model", "plumb_bob", "fisheye", "distortion_model", 8, "unknown model 'fisheye'"},
-      {"K22", "0.00000, 0.00000, 1.00000]\ndistortion", "0.00000, 0.00000, 2.00000]\ndistortion", "camera_matrix", 7,
-       "K[2][2]"},
+      {"K22", "0.00000, 0.00000, 1.00000]\ndistortion", "0.00000, 0.00000, 2.00000]\ndistortion",
+       "camera_matrix", 7, "K[2][2]"},
       {"principal point", "196.82475", "996.82475", "camera_matrix", 7, "principal point"},
       {"non-integer width", "image_width: 640", "image_width: 640.5", "image_width", 1, "an integer"},
       {"negative height", "image_height: 480", "image_height: -480", "image_height", 2, "positive"},
@@ -186,7 +192,8 @@ TEST(CameraInfo, SyntaxErrorsNameTheLine) {
     parse_camera_info("image_width: 640\nimage_height: [480\n", "syntax.yaml");
     FAIL() << "no error";
   } catch (const Error& e) {
-    EXPECT_TRUE(std::regex_search(std::string(e.what()), std::regex(R"(syntax\.yaml:\d+:\d+: not valid YAML)")))
+    EXPECT_TRUE(
+        std::regex_search(std::string(e.what()), std::regex(R"(syntax\.yaml:\d+:\d+: not valid YAML)")))
         << e.what();
   }
   EXPECT_THROW(parse_camera_info("- 1\n- 2\n", "list.yaml"), Error);

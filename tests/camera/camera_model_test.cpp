@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <iostream>
 #include <opencv2/calib3d.hpp>
 #include <random>
 #include <vector>
@@ -87,6 +88,7 @@ TEST(CameraModel, ProjectMatchesOpenCvProjectPoints) {
       worst = std::max(worst, (px - Eigen::Vector2d(img[i].x, img[i].y)).norm());
     }
     EXPECT_LT(worst, 1e-6) << c.name;
+    std::cout << "[ figure ] project vs cv::projectPoints, " << c.name << ": worst " << worst << " px\n";
   }
 }
 
@@ -107,6 +109,7 @@ TEST(CameraModel, UndistortMatchesOpenCvUndistortPoints) {
       worst = std::max(worst, (ours.point - Eigen::Vector2d(dst[i].x, dst[i].y)).norm());
     }
     EXPECT_LT(worst, 1e-6) << c.name;
+    std::cout << "[ figure ] undistort_pixel vs cv::undistortPoints, " << c.name << ": worst " << worst << " px\n";
   }
 }
 

@@ -1,13 +1,11 @@
 // `qrlandmark render`: outputs, ground truth JSON, and exit codes 0 / 1 / 2.
 #include <gtest/gtest.h>
-
-#include <nlohmann/json.hpp>
-
 #include <sys/wait.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
@@ -31,7 +29,8 @@ class RenderCli : public ::testing::Test {
 
   // Runs the CLI; returns its exit code; stderr goes to dir_/stderr.txt.
   int run(const std::string& args) {
-    const std::string cmd = std::string(QRL_CLI_PATH) + " render " + args + " 2>" + (dir_ / "stderr.txt").string();
+    const std::string cmd =
+        std::string(QRL_CLI_PATH) + " render " + args + " 2>" + (dir_ / "stderr.txt").string();
     const int status = std::system(cmd.c_str());
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
@@ -43,7 +42,8 @@ class RenderCli : public ::testing::Test {
 
 TEST_F(RenderCli, WritesTheImageAndItsGroundTruth) {
   const fs::path png = dir_ / "frame.png";
-  ASSERT_EQ(run("--payload " + payload() + " --view 1.5,30,10,5 --offset 20,-10 --seed 3 -o " + png.string()), 0)
+  ASSERT_EQ(run("--payload " + payload() + " --view 1.5,30,10,5 --offset 20,-10 --seed 3 -o " + png.string()),
+            0)
       << err();
   const cv::Mat img = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
   ASSERT_EQ(img.type(), CV_8UC1);
@@ -63,7 +63,8 @@ TEST_F(RenderCli, WritesTheImageAndItsGroundTruth) {
     EXPECT_NEAR(j["corners_px"][k][1].get<double>(), r.truth[0].corners_px[k].y(), 1e-9);
   }
   for (int row = 0; row < 3; ++row) {
-    for (int col = 0; col < 3; ++col) EXPECT_NEAR(j["cam_T_landmark"]["R"][row][col].get<double>(), pose.linear()(row, col), 1e-12);
+    for (int col = 0; col < 3; ++col)
+      EXPECT_NEAR(j["cam_T_landmark"]["R"][row][col].get<double>(), pose.linear()(row, col), 1e-12);
     EXPECT_NEAR(j["cam_T_landmark"]["t"][row].get<double>(), pose.translation()[row], 1e-12);
   }
   EXPECT_NEAR(j["ring_center_px"][0].get<double>(), 319.5 + 20, 1e-6);
@@ -80,11 +81,13 @@ TEST_F(RenderCli, PoseCameraFileAndEffects) {
   cam.dist = {-0.1, 0.02, 0, 0, 0};
   write_camera_info(cam, dir_ / "cam.yaml");
   const fs::path png = dir_ / "fx.png";
-  ASSERT_EQ(run("--payload " + payload() + " --camera " + (dir_ / "cam.yaml").string() +
-                " --pose 0.05,-0.02,2.0,3.0,0.2,0.1 --blur 1 --motion-blur 4,30 --noise 2 --gamma 1.2 --exposure 0.9"
-                " --gradient 0.2,0.1 --vignette 0.2 --jpeg 90 --background clutter --color --ring-color red -o " +
-                png.string()),
-            0)
+  ASSERT_EQ(
+      run("--payload " + payload() + " --camera " + (dir_ / "cam.yaml").string() +
+          " --pose 0.05,-0.02,2.0,3.0,0.2,0.1 --blur 1 --motion-blur 4,30 --noise 2 --gamma 1.2 --exposure "
+          "0.9"
+          " --gradient 0.2,0.1 --vignette 0.2 --jpeg 90 --background clutter --color --ring-color red -o " +
+          png.string()),
+      0)
       << err();
   const cv::Mat img = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
   EXPECT_EQ(img.type(), CV_8UC3);
@@ -125,7 +128,8 @@ TEST_F(RenderCli, RuntimeFailuresExitOne) {
   { std::ofstream(dir_ / "payload.txt") << "not a payload\n"; }
   EXPECT_EQ(run("--payload-file " + (dir_ / "payload.txt").string() + " --view 1,0" + out), 1);
   EXPECT_NE(err().find("payload.txt"), std::string::npos) << err();
-  EXPECT_EQ(run("--payload " + payload() + " --view 1,0 -o " + (dir_ / "no" / "such" / "dir.png").string()), 1);
+  EXPECT_EQ(run("--payload " + payload() + " --view 1,0 -o " + (dir_ / "no" / "such" / "dir.png").string()),
+            1);
   EXPECT_FALSE(fs::exists(dir_ / "x.png"));
 }
 

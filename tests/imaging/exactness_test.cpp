@@ -18,7 +18,7 @@ struct Pose {
 
 // Poses where the frame's stroke is at least ~3 px wide in the image.
 const Pose kPoses[] = {
-    {0.6, 0, 0, 0, {0, 0}},       {1.0, 0, 0, 0, {0.3, -0.2}},  {1.0, 30, 10, 20, {40, -25}},
+    {0.6, 0, 0, 0, {0, 0}},         {1.0, 0, 0, 0, {0.3, -0.2}}, {1.0, 30, 10, 20, {40, -25}},
     {0.8, 50, -15, -35, {-60, 30}}, {1.5, 20, 35, 70, {90, 60}}, {0.5, -40, 20, 10, {10, 5}},
 };
 
@@ -69,7 +69,8 @@ TEST(Exactness, MeasuredOuterCornersMatchTheGroundTruth) {
     const Eigen::Isometry3d pose = pose_of(ps, cam);
     const Rendered r = render(cam, {&pattern, pose}, opt);
     ASSERT_TRUE(r.truth[0].in_view);
-    const auto measured = test::measure_corners(r.image, cam, pattern, pose, opt.paper_level, opt.ink_level, &worst_rms);
+    const auto measured =
+        test::measure_corners(r.image, cam, pattern, pose, opt.paper_level, opt.ink_level, &worst_rms);
     for (int k = 0; k < 4; ++k) {
       const double err = (measured[k] - r.truth[0].corners_px[k]).norm();
       worst = std::max(worst, err);
@@ -77,8 +78,8 @@ TEST(Exactness, MeasuredOuterCornersMatchTheGroundTruth) {
     }
   }
   std::cout << "[ figure ] outer frame corners measured from sharp renders vs ground truth, worst over "
-            << std::size(kPoses) << " poses x 4 corners: " << worst << " px (edge-point rms about the fitted lines "
-            << worst_rms << " px)\n";
+            << std::size(kPoses) << " poses x 4 corners: " << worst
+            << " px (edge-point rms about the fitted lines " << worst_rms << " px)\n";
   ::testing::Test::RecordProperty("corner_worst_error_px", std::to_string(worst));
 }
 
@@ -111,10 +112,11 @@ TEST(Exactness, SubPixelShiftsChangeTheTotalIntensitySmoothly) {
   }
   double worst = 0;
   for (double v : s) worst = std::max(worst, std::abs(v - s[0]));
-  // 8-bit rounding of ~300 partial pixels alone gives ~+-5 levels x px.
+  // For comparison (same shifts, same measure): one ray per pixel centre varies by 10 %, a regular
+  // 4 x 4 grid per pixel by 3.2 %; 8-bit rounding alone accounts for ~0.05 %.
   EXPECT_LT(worst, 2e-3 * magnitude) << "integrated intensity varies by " << worst << " of " << magnitude;
-  std::cout << "[ figure ] 15 m, 20 sub-pixel shifts: integrated intensity varies by " << worst / magnitude * 100
-            << " % of the landmark's total contrast\n";
+  std::cout << "[ figure ] 15 m, 20 sub-pixel shifts: integrated intensity varies by "
+            << worst / magnitude * 100 << " % of the landmark's total contrast\n";
 }
 
 TEST(Exactness, FarRendersMatchADenselySupersampledReference) {
@@ -154,7 +156,8 @@ TEST(Exactness, LensDistortionBendsStraightEdgesAsTheModelSays) {
   // The left side (P2 -> P3, y_o = +s/2): on each row, where the projected 3-D edge crosses it.
   const Eigen::Vector3d a = pose * corners3[1], b = pose * corners3[2];
   const double h_in = pattern.geometry().s(0.143 - 2 * 0.008) / 2;
-  const Eigen::Vector3d ai = pose * Eigen::Vector3d(-h_in, h_in, 0), bi = pose * Eigen::Vector3d(h_in, h_in, 0);
+  const Eigen::Vector3d ai = pose * Eigen::Vector3d(-h_in, h_in, 0),
+                        bi = pose * Eigen::Vector3d(h_in, h_in, 0);
   const auto crossing = [&](const Eigen::Vector3d& p, const Eigen::Vector3d& q, double row) {
     double lo = 0, hi = 1;  // p is the bottom end (larger v)
     for (int i = 0; i < 60; ++i) {

@@ -30,15 +30,17 @@ inline double shoelace(const std::vector<Eigen::Vector2d>& poly) {
 }
 
 // Projected square of half side h (plane z = 0) in the image, with distortion-free camera.
-inline std::vector<Eigen::Vector2d> projected_square(const camera::Camera& cam, const Eigen::Isometry3d& c_T_o,
-                                                     double h) {
+inline std::vector<Eigen::Vector2d> projected_square(const camera::Camera& cam,
+                                                     const Eigen::Isometry3d& c_T_o, double h) {
   std::vector<Eigen::Vector2d> out;
-  for (const auto& [x, y] : {std::pair{-h, -h}, {-h, h}, {h, h}, {h, -h}}) out.push_back(cam.project(c_T_o * Eigen::Vector3d(x, y, 0)));
+  for (const auto& [x, y] : {std::pair{-h, -h}, {-h, h}, {h, h}, {h, -h}})
+    out.push_back(cam.project(c_T_o * Eigen::Vector3d(x, y, 0)));
   return out;
 }
 
 // Plane point (o frame) seen through pixel (u, v) of a distortion-free camera.
-inline Eigen::Vector2d plane_point(const camera::Camera& cam, const Eigen::Isometry3d& c_T_o, double u, double v) {
+inline Eigen::Vector2d plane_point(const camera::Camera& cam, const Eigen::Isometry3d& c_T_o, double u,
+                                   double v) {
   const Eigen::Vector3d ray(cam.to_normalised({u, v}).x(), cam.to_normalised({u, v}).y(), 1.0);
   const Eigen::Vector3d n = c_T_o.linear().col(2);
   const double lambda = n.dot(c_T_o.translation()) / n.dot(ray);
@@ -131,8 +133,8 @@ inline std::vector<Eigen::Vector2d> edge_points(const cv::Mat& img, const Eigen:
 // intersections. Returns them in the order of truth.corners_px (P1..P4).
 inline std::array<Eigen::Vector2d, 4> measure_corners(const cv::Mat& img, const camera::Camera& cam,
                                                       const marker::Pattern& pattern,
-                                                      const Eigen::Isometry3d& c_T_o, double paper, double ink,
-                                                      double* worst_rms = nullptr) {
+                                                      const Eigen::Isometry3d& c_T_o, double paper,
+                                                      double ink, double* worst_rms = nullptr) {
   const marker::Geometry& g = pattern.geometry();
   const double h_out = g.side() / 2, h_in = g.s(g.frame_side - 2 * g.frame_stroke) / 2;
   const auto outer = projected_square(cam, c_T_o, h_out);
@@ -146,7 +148,8 @@ inline std::array<Eigen::Vector2d, 4> measure_corners(const cv::Mat& img, const 
     if (worst_rms) *worst_rms = std::max(*worst_rms, lines[s].rms);
   }
   std::array<Eigen::Vector2d, 4> corners;
-  for (int k = 0; k < 4; ++k) corners[k] = intersect(lines[(k + 3) % 4], lines[k]);  // sides k-1 and k meet at corner k
+  for (int k = 0; k < 4; ++k)
+    corners[k] = intersect(lines[(k + 3) % 4], lines[k]);  // sides k-1 and k meet at corner k
   return corners;
 }
 

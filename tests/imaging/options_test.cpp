@@ -28,7 +28,8 @@ SceneLandmark nothing(const marker::Pattern& p) {
 double max_gradient(const cv::Mat& img, int v0, int v1) {
   double g = 0;
   for (int v = v0; v < v1; ++v) {
-    for (int u = 1; u < img.cols; ++u) g = std::max(g, std::abs(double(img.at<std::uint8_t>(v, u)) - img.at<std::uint8_t>(v, u - 1)));
+    for (int u = 1; u < img.cols; ++u)
+      g = std::max(g, std::abs(double(img.at<std::uint8_t>(v, u)) - img.at<std::uint8_t>(v, u - 1)));
   }
   return g;
 }
@@ -184,7 +185,8 @@ TEST(Options, ExposureGammaGradientVignette) {
   o.vignette = 0.3;
   const cv::Mat v = render(kCam, nothing(pattern), o).image;
   EXPECT_EQ(v.at<std::uint8_t>(240, 320), 128);
-  EXPECT_NEAR(v.at<std::uint8_t>(0, 0), 128 * (1 - 0.3 * (319.5 * 319.5 + 239.5 * 239.5) / (320.0 * 320 + 240 * 240)), 1.0);
+  EXPECT_NEAR(v.at<std::uint8_t>(0, 0),
+              128 * (1 - 0.3 * (319.5 * 319.5 + 239.5 * 239.5) / (320.0 * 320 + 240 * 240)), 1.0);
 }
 
 TEST(Options, ColourOutputHonoursTheRingColour) {
@@ -227,8 +229,8 @@ TEST(Options, ClutterIsDeterministicVariedAndHasNoConcentricCircles) {
       for (std::size_t j = i + 1; j < circles.size(); ++j) {
         const double dc = std::hypot(circles[i][0] - circles[j][0], circles[i][1] - circles[j][1]);
         const double dr = std::abs(circles[i][2] - circles[j][2]);
-        EXPECT_FALSE(dc < 2.0 && dr > 2.0) << "seed " << seed << ": concentric circles at (" << circles[i][0] * 2
-                                             << ", " << circles[i][1] * 2 << ")";
+        EXPECT_FALSE(dc < 2.0 && dr > 2.0) << "seed " << seed << ": concentric circles at ("
+                                           << circles[i][0] * 2 << ", " << circles[i][1] * 2 << ")";
       }
     }
   }
@@ -292,10 +294,13 @@ TEST(Scene, InvalidInputsAreNamed) {
   EXPECT_NE(message([](RenderOptions& o) { o.noise_sigma = -1; }).find("noise_sigma"), std::string::npos);
   EXPECT_NE(message([](RenderOptions& o) { o.jpeg_quality = 101; }).find("jpeg_quality"), std::string::npos);
   EXPECT_NE(message([](RenderOptions& o) { o.gamma = 0; }).find("gamma"), std::string::npos);
-  EXPECT_NE(message([](RenderOptions& o) { o.defocus_sigma_px = NAN; }).find("defocus_sigma_px"), std::string::npos);
+  EXPECT_NE(message([](RenderOptions& o) { o.defocus_sigma_px = NAN; }).find("defocus_sigma_px"),
+            std::string::npos);
   EXPECT_NE(message([](RenderOptions& o) { o.max_samples_per_axis = 4; }).find("max_samples_per_axis"),
             std::string::npos);
-  EXPECT_NE(message([](RenderOptions& o) { o.illumination_gradient = {1.5, 1.0}; }).find("illumination_gradient"),
+  EXPECT_NE(message([](RenderOptions& o) {
+              o.illumination_gradient = {1.5, 1.0};
+            }).find("illumination_gradient"),
             std::string::npos);
   EXPECT_EQ(RenderOptions{}.validate(), "");
   EXPECT_THROW(render(kCam, SceneLandmark{nullptr, view_pose(1.0, 0.0)}), Error);

@@ -37,12 +37,15 @@ TEST(ViewPose, AnglesTurnTheFaceAsDocumented) {
   // Normal of the printed face in the camera frame: -z_c head-on.
   const auto normal = [](const Eigen::Isometry3d& p) { return Eigen::Vector3d(p.linear().col(2)); };
   const double a = deg2rad(30);
-  EXPECT_TRUE(normal(view_pose(1, a)).isApprox(Eigen::Vector3d(std::sin(a), 0, -std::cos(a)), 1e-12));  // yaw: right
-  EXPECT_TRUE(normal(view_pose(1, 0, a)).isApprox(Eigen::Vector3d(0, -std::sin(a), -std::cos(a)), 1e-12));  // pitch: up
+  EXPECT_TRUE(
+      normal(view_pose(1, a)).isApprox(Eigen::Vector3d(std::sin(a), 0, -std::cos(a)), 1e-12));  // yaw: right
+  EXPECT_TRUE(normal(view_pose(1, 0, a))
+                  .isApprox(Eigen::Vector3d(0, -std::sin(a), -std::cos(a)), 1e-12));  // pitch: up
   // Roll turns the print in the image plane: x_o (image up) rotates towards y_o (image left).
   const Eigen::Isometry3d r = view_pose(1, 0, 0, a);
   EXPECT_TRUE(normal(r).isApprox(Eigen::Vector3d(0, 0, -1), 1e-12));
-  EXPECT_TRUE(Eigen::Vector3d(r.linear().col(0)).isApprox(Eigen::Vector3d(-std::sin(a), -std::cos(a), 0), 1e-12));
+  EXPECT_TRUE(
+      Eigen::Vector3d(r.linear().col(0)).isApprox(Eigen::Vector3d(-std::sin(a), -std::cos(a), 0), 1e-12));
   // Yaw is about the landmark's own vertical axis: x_o is unchanged.
   EXPECT_TRUE(Eigen::Vector3d(view_pose(1, a).linear().col(0)).isApprox(Eigen::Vector3d(0, -1, 0), 1e-12));
 }

@@ -9,7 +9,6 @@
 #include <cstdlib>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
-#include <regex>
 #include <sstream>
 
 #include "marker/marker_test_util.hpp"
@@ -25,16 +24,27 @@ using testing::TempDir;
 
 std::string slurp(const std::filesystem::path& p) { return read_file(p); }
 
-// The page's MediaBox in points.
+// The page's MediaBox in points (cairo writes "/MediaBox [ 0 0 841.889764 1190.551181 ]").
 std::array<double, 4> media_box(const std::string& pdf) {
-  std::smatch m;
-  const std::regex re(R"(/MediaBox\s*\[\s*([-\d.]+)\s+([-\d.]+)\s+([-\d.]+)\s+([-\d.]+)\s*\])");
   const std::size_t at = pdf.find("/MediaBox");
   EXPECT_NE(at, std::string::npos) << "no MediaBox";
-  const std::string box = at == std::string::npos ? "" : pdf.substr(at, 120);
-  EXPECT_TRUE(std::regex_search(box, m, re)) << box;
-  if (m.empty()) return {};
-  return {std::stod(m[1]), std::stod(m[2]), std::stod(m[3]), std::stod(m[4])};
+  if (at == std::string::npos) return {};
+  std::istringstream in(pdf.substr(pdf.find('[', at) + 1, 100));
+  std::array<double, 4> box{};
+  for (double& v : box) in >> v;
+  EXPECT_TRUE(in) << pdf.substr(at, 100);
+  return box;
+}
+
+// The value of attribute `name` in the first `tag` element, e.g. attribute(svg, "svg", "width").
+std::string attribute(const std::string& xml, const std::string& tag, const std::string& name) {
+  const std::size_t start = xml.find("<" + tag + " ");
+  if (start == std::string::npos) return {};
+  const std::string element = xml.substr(start, xml.find('>', start) - start);
+  const std::size_t at = element.find(" " + name + "=\"");
+  if (at == std::string::npos) return {};
+  const std::size_t value = at + name.size() + 3;
+  return element.substr(value, element.find('"', value) - value);
 }
 
 // Renders page 1 at `dpi` in grey with pdftoppm.
@@ -263,15 +273,20 @@ void expect_svg_true_scale(double scale) {
   write_svg(Pattern(testing::fridge_payload(), g), dir / "x.svg");
   const std::string svg = slurp(dir / "x.svg");
   const double page = 297.0 * scale;
-  std::smatch m;
-  const std::string head = svg.substr(0, svg.find('>', svg.find("<svg")) + 1);  // the <svg> tag only
-  ASSERT_TRUE(std::regex_search(
-      head, m, std::regex(R"re(width="([\d.]+)mm" height="([\d.]+)mm" viewBox="0 0 ([\d.]+) ([\d.]+)")re")))
-      << head;
-  EXPECT_NEAR(std::stod(m[1]), page, 1e-3);
-  EXPECT_NEAR(std::stod(m[2]), page, 1e-3);
-  EXPECT_NEAR(std::stod(m[3]), page, 1e-3);  // so one user unit is one millimetre
-  EXPECT_NEAR(std::stod(m[4]), page, 1e-3);
+  const std::string width = attribute(svg, "svg", "width"), height = attribute(svg, "svg", "height");
+  ASSERT_GT(width.size(), 2u);
+  ASSERT_GT(height.size(), 2u);
+  EXPECT_EQ(width.substr(width.size() - 2), "mm");
+  EXPECT_EQ(height.substr(height.size() - 2), "mm");
+  EXPECT_NEAR(std::stod(width), page, 1e-3);
+  EXPECT_NEAR(std::stod(height), page, 1e-3);
+  std::istringstream view_box(attribute(svg, "svg", "viewBox"));
+  double vb[4] = {-1, -1, -1, -1};
+  view_box >> vb[0] >> vb[1] >> vb[2] >> vb[3];
+  EXPECT_EQ(vb[0], 0.0);
+  EXPECT_EQ(vb[1], 0.0);
+  EXPECT_NEAR(vb[2], page, 1e-3);  // so one user unit is one millimetre
+  EXPECT_NEAR(vb[3], page, 1e-3);
   // The frame path and the ring path, by their bounding boxes (cairo stores 1/256 unit).
   bool frame = false, ring = false;
   for (const Box& b : path_boxes(svg)) {

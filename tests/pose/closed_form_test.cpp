@@ -99,6 +99,27 @@ TEST(ClosedForm, NullVectorOfPrintedA) {
   EXPECT_GT(r.null_residual, 0);  // noisy: the smallest singular value is no longer 0
 }
 
+// Without the conditioning report, 4 points take A's null vector from a QR instead of the SVD: the same pose.
+TEST(ClosedForm, QrKernelEqualsSvd) {
+  std::mt19937 rng(7);
+  const auto corners = square_corners();
+  for (int trial = 0; trial < 300; ++trial) {
+    const Eigen::Isometry3d truth = random_view(rng);
+    auto px = project_all(paper_K(), truth, corners);
+    add_noise(px, 0.5, rng);
+    for (auto norm : {Normalisation::None, Normalisation::Hartley}) {
+      const PlaneObservations obs{.image_px = px, .landmark_points = corners, .K = paper_K()};
+      const auto svd = from_homography(obs, {.normalisation = norm});
+      const auto qr = from_homography(obs, {.normalisation = norm, .report_conditioning = false});
+      ASSERT_TRUE(svd.ok() && qr.ok());
+      EXPECT_LT((svd.H - qr.H).norm(), 1e-9 * svd.H.norm()) << "trial " << trial;
+      EXPECT_LT(rotation_error(svd.cam_T_landmark, qr.cam_T_landmark), 1e-9);
+      EXPECT_EQ(qr.condition, 0);
+      EXPECT_GT(svd.condition, 1);
+    }
+  }
+}
+
 // Hartley normalisation matters when the points are far from the origin in the units used.
 TEST(ClosedForm, HartleyImprovesConditioning) {
   const Eigen::Isometry3d truth = view_pose(3.0, deg2rad(20));
