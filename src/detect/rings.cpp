@@ -17,7 +17,7 @@ namespace qrl::detect::internal {
 namespace {
 
 constexpr double kLevelMinRadius = 7.0;   // px at a pyramid level
-constexpr double kLevelMaxRadius = 14.0;
+constexpr double kLevelMaxRadius = 28.0;
 
 Ellipse scale_ellipse(const Ellipse& e, double f) {
   Ellipse s = e;
@@ -87,6 +87,34 @@ double percentile(std::vector<double> v, double q) {
   size_t k = static_cast<size_t>(std::clamp(q, 0.0, 1.0) * (v.size() - 1));
   std::nth_element(v.begin(), v.begin() + k, v.end());
   return v[k];
+}
+
+// Fraction of the angles (rays from the centre) at which the ring band [0.88, 0.97] is darker than
+// ink + 0.45 C and the band [0.58, 0.72] inside it is lighter than the ring band by 0.3 C, with C the
+// candidate's contrast. Rays that leave the image count as disagreeing.
+double angular_agreement(const cv::Mat& gray, const Ellipse& e, double ratio, double ink, double contrast) {
+  const double r = 0.5 * (e.semi_major + e.semi_minor);
+  const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.0), 32, 360);
+  const auto mean_on_ray = [&](const Eigen::Vector2d& p, double r0, double r1) {
+    const int m = std::max(2, static_cast<int>((r1 - r0) * r / 0.5));
+    double sum = 0;
+    for (int j = 0; j < m; ++j) {
+      const double f = r0 + (r1 - r0) * (j + 0.5) / m;
+      const Eigen::Vector2d q = e.center + f * (p - e.center);
+      const double v = sample(gray, q.x(), q.y());
+      if (std::isnan(v)) return std::nan("");
+      sum += v;
+    }
+    return sum / m;
+  };
+  const double ring_lo = std::max(0.5 * (1 + ratio), 0.88);
+  int good = 0;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector2d p = ellipse_point(e, 2 * M_PI * i / n);
+    const double ring = mean_on_ray(p, ring_lo, 0.97), inside = mean_on_ray(p, 0.58, 0.72);
+    if (ring < ink + 0.45 * contrast && inside > ring + 0.3 * contrast) ++good;
+  }
+  return static_cast<double>(good) / n;
 }
 
 struct Coarse {
@@ -188,6 +216,17 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       reject(e0.center, "rings: outer edge is not an ellipse");
       continue;
     }
+    // Measure again about the fitted ellipse in a narrow window: the coarse ellipse can be a few
+    // pixels off (a contour from a coarse level), and a wide window then takes stray steps.
+    {
+      std::vector<Eigen::Vector2d> again = edge_points(gray, *outer, true, std::clamp(0.25 * width, 1.0, 2.0), 4.0);
+      std::vector<Eigen::Vector2d> again_inliers;
+      auto refit = fit_ellipse(again, std::max(0.5, 0.05 * width), &again_inliers);
+      if (refit && refit->points >= 0.65 * n_samples) {
+        outer = refit;
+        rc.outer_edge = std::move(again_inliers);
+      }
+    }
     rc.outer = *outer;
     // Radial profile: ring band dark, band inside it lighter (filled discs and blobs fail here).
     band_stats(gray, rc.outer, rc.outer.center, 0.5 * (1 + ratio) - 0.03, 0.97, vals);
@@ -210,6 +249,22 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     const double dark_limit = ring_level + 0.35 * contrast;
     if (r > 8 && (ring_inner_third > dark_limit || ring_outer_third > dark_limit)) {
       reject(rc.outer.center, "rings: the ring band is not dark across its width (a thin circle)");
+      continue;
+    }
+    // Angle by angle, not only in the median: the ring is dark all around and the band inside it
+    // lighter nearly all around (the frame's corners reach into that band at 4 narrow angles).
+    // Clutter that passes the medians (text, blocks of windows) fails here.
+    if (const double frac = angular_agreement(gray, rc.outer, ratio, ring_level, contrast); frac < 0.8) {
+      reject(rc.outer.center, "rings: the ring is not dark with a lighter band inside all around (" +
+                                  std::to_string(static_cast<int>(100 * frac)) + "% of the angles)");
+      continue;
+    }
+    // The sign's inside is not blank: the frame and the QR code make the core (within 0.45 of the
+    // outer radius) darker than the white band around them. A light disc in a dark surround is not.
+    band_stats(gray, rc.outer, rc.outer.center, 0.05, 0.45, vals);
+    const double core_level = std::accumulate(vals.begin(), vals.end(), 0.0) / std::max<std::size_t>(1, vals.size());
+    if (inner_level - core_level < 0.1 * contrast) {
+      reject(rc.outer.center, "rings: the inside is blank (no frame and code inside the ring)");
       continue;
     }
     rc.ink_level = ring_level;
