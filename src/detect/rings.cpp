@@ -19,9 +19,12 @@ namespace {
 constexpr double kLevelMinRadius = 7.0;   // px at a pyramid level
 constexpr double kLevelMaxRadius = 28.0;
 
+// From pyramid level coordinates to full resolution: cv::pyrDown's pixel i is the Gaussian centred on
+// the finer level's pixel 2i, so a level's coordinates scale by 2^L about pixel 0 (not about the
+// image's outer corner, as an area resampling would).
 Ellipse scale_ellipse(const Ellipse& e, double f) {
   Ellipse s = e;
-  s.center = (e.center + Eigen::Vector2d(0.5, 0.5)) * f - Eigen::Vector2d(0.5, 0.5);
+  s.center = e.center * f;
   s.semi_major *= f;
   s.semi_minor *= f;
   return s;
@@ -218,14 +221,18 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     }
     // Measure again about the fitted ellipse in a narrow window: the coarse ellipse can be a few
     // pixels off (a contour from a coarse level), and a wide window then takes stray steps.
-    {
-      std::vector<Eigen::Vector2d> again = edge_points(gray, *outer, true, std::clamp(0.25 * width, 1.0, 2.0), 4.0);
+    // A window that cuts into a blurred edge's derivative peak pulls the point towards the window's
+    // centre, so repeat until the ellipse stops moving (the peak is then centred in the window).
+    for (int pass = 0; pass < 4; ++pass) {
+      std::vector<Eigen::Vector2d> again = edge_points(gray, *outer, true, std::clamp(0.25 * width, 1.0, 2.5), 4.0);
       std::vector<Eigen::Vector2d> again_inliers;
       auto refit = fit_ellipse(again, std::max(0.5, 0.05 * width), &again_inliers);
-      if (refit && refit->points >= 0.65 * n_samples) {
-        outer = refit;
-        rc.outer_edge = std::move(again_inliers);
-      }
+      if (!refit || refit->points < 0.65 * n_samples) break;
+      const double moved = (refit->center - outer->center).norm() + std::abs(refit->semi_major - outer->semi_major) +
+                           std::abs(refit->semi_minor - outer->semi_minor);
+      outer = refit;
+      rc.outer_edge = std::move(again_inliers);
+      if (moved < 0.01) break;
     }
     rc.outer = *outer;
     // Radial profile: ring band dark, band inside it lighter (filled discs and blobs fail here).
