@@ -6,6 +6,9 @@
 #include <array>
 #include <cmath>
 #include <ctime>
+#include <cstring>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <span>
@@ -226,14 +229,49 @@ double ring_tolerance(double radius_px) { return std::max(2.0, 0.10 * radius_px)
 
 int stage_rank(detect::Stage s) { return s == detect::Stage::Rings ? 1 : s == detect::Stage::Frame ? 2 : 3; }
 
-bool zxing_reads(const cv::Mat& gray, const std::string& text) {
-  ZXing::DecodeHints hints;
-  hints.setFormats(ZXing::BarcodeFormat::QRCode).setTryHarder(true);
-  const ZXing::ImageView view(gray.data, gray.cols, gray.rows, ZXing::ImageFormat::Lum, static_cast<int>(gray.step));
-  const ZXing::Result res = ZXing::ReadBarcode(view, hints);
-  if (!res.isValid()) return false;
-  const auto& b = res.bytes();
-  return std::string(b.begin(), b.end()) == text;
+// zxing-cpp alone, as a user would call it (finder-pattern detector, try harder). Debian's zxing-cpp
+// 1.4 keeps its assertions, and that detector aborts on some images (zxing-cpp issue #308), so it
+// runs in a child process: an abort counts as not read. `ms` gets the child's own CPU time.
+bool zxing_reads(const cv::Mat& gray, const std::string& text, double* ms) {
+  int fds[2];
+  if (pipe(fds) != 0) throw Error("eval detect: pipe() failed");
+  const pid_t pid = fork();
+  if (pid < 0) throw Error("eval detect: fork() failed");
+  if (pid == 0) {
+    close(fds[0]);
+    timespec a{}, b{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+    ZXing::DecodeHints hints;
+    hints.setFormats(ZXing::BarcodeFormat::QRCode).setTryHarder(true);
+    const ZXing::ImageView view(gray.data, gray.cols, gray.rows, ZXing::ImageFormat::Lum, static_cast<int>(gray.step));
+    const ZXing::Result res = ZXing::ReadBarcode(view, hints);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+    const auto& bytes = res.bytes();
+    const bool ok = res.isValid() && std::string(bytes.begin(), bytes.end()) == text;
+    const double child_ms = (b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6;
+    char msg[sizeof(double) + 1];
+    msg[0] = ok ? '1' : '0';
+    std::memcpy(msg + 1, &child_ms, sizeof(double));
+    [[maybe_unused]] const ssize_t w = write(fds[1], msg, sizeof msg);
+    _exit(0);
+  }
+  close(fds[1]);
+  char msg[sizeof(double) + 1] = {'0'};
+  ssize_t got = 0;
+  while (got < static_cast<ssize_t>(sizeof msg)) {
+    const ssize_t n = read(fds[0], msg + got, sizeof msg - static_cast<std::size_t>(got));
+    if (n <= 0) break;
+    got += n;
+  }
+  close(fds[0]);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  if (got != static_cast<ssize_t>(sizeof msg) || !WIFEXITED(status)) {
+    *ms = std::numeric_limits<double>::quiet_NaN();
+    return false;  // zxing-cpp aborted
+  }
+  std::memcpy(ms, msg + 1, sizeof(double));
+  return msg[0] == '1';
 }
 
 void save_png(const std::filesystem::path& path, const cv::Mat& image) {
@@ -419,9 +457,7 @@ ImageRecord Evaluator::evaluate(const Plan& plan, int cell_index, int image) {
   }
 
   // zxing-cpp alone on the same image.
-  t0 = Clock::now();
-  r.zxing_ok = zxing_reads(rendered.image, payload.text);
-  r.zxing_ms = ms_since(t0);
+  r.zxing_ok = zxing_reads(rendered.image, payload.text, &r.zxing_ms);
 
 #ifdef QRL_HAVE_APRILTAG
   // AprilTag: the tag at the same pose over the same background, then the renderer's blur and noise

@@ -16,7 +16,8 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // Linear interpolation between order statistics; NaN for no values.
-double quantile(std::vector<double> v, double q) {
+double quantile(std::vector<double> v, double q) {  // NaN entries (not measured) are left out
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return std::isnan(x); }), v.end());
   if (v.empty()) return kNaN;
   std::sort(v.begin(), v.end());
   const double pos = q * static_cast<double>(v.size() - 1);

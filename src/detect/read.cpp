@@ -35,17 +35,37 @@ std::string decode_pure(const std::vector<uint8_t>& dark, int n) {
   return std::string(b.begin(), b.end());
 }
 
-std::string decode_raw(const cv::Mat& gray, const cv::Rect& roi) {
-  cv::Mat crop = gray(roi).clone();
-  // zxing-cpp's detector needs ~2 px per module or more; upsample small regions.
-  if (crop.cols < 200) cv::resize(crop, crop, cv::Size(), 2.0, 2.0, cv::INTER_CUBIC);
+// The raw region, rectified: the inside of the frame resampled through the frame's homography (and
+// the lens model) into an upright square image, given to zxing-cpp's own binarizer and pure-symbol
+// sampler. Not its finder-pattern detector: Debian's zxing-cpp 1.4 is built with assertions, and
+// that detector aborts the process on some images (zxing-cpp issue #308), which a robot reading
+// untrusted scenes cannot afford. The rectification already did that detector's job.
+template <class ToPx>
+std::string decode_rectified(const cv::Mat& gray, const ToPx& to_px, double half_inside, int px) {
+  cv::Mat map_x(px, px, CV_32F), map_y(px, px, CV_32F);
+  for (int r = 0; r < px; ++r) {
+    for (int c = 0; c < px; ++c) {
+      const double right = -half_inside + 2 * half_inside * (c + 0.5) / px;
+      const double up = half_inside - 2 * half_inside * (r + 0.5) / px;
+      const Eigen::Vector2d p = to_px(right, up);
+      map_x.at<float>(r, c) = static_cast<float>(p.x());
+      map_y.at<float>(r, c) = static_cast<float>(p.y());
+    }
+  }
+  cv::Mat rect;
+  cv::remap(gray, rect, map_x, map_y, cv::INTER_CUBIC, cv::BORDER_REPLICATE);
   ZXing::DecodeHints hints;
-  hints.setFormats(ZXing::BarcodeFormat::QRCode).setTryHarder(true);
-  ZXing::ImageView view(crop.data, crop.cols, crop.rows, ZXing::ImageFormat::Lum, static_cast<int>(crop.step));
-  ZXing::Result res = ZXing::ReadBarcode(view, hints);
-  if (!res.isValid()) return {};
-  const auto& b = res.bytes();
-  return std::string(b.begin(), b.end());
+  hints.setFormats(ZXing::BarcodeFormat::QRCode).setIsPure(true).setTryRotate(false).setTryHarder(false);
+  for (const ZXing::Binarizer b : {ZXing::Binarizer::LocalAverage, ZXing::Binarizer::GlobalHistogram}) {
+    hints.setBinarizer(b);
+    const ZXing::ImageView view(rect.data, rect.cols, rect.rows, ZXing::ImageFormat::Lum, static_cast<int>(rect.step));
+    const ZXing::Result res = ZXing::ReadBarcode(view, hints);
+    if (res.isValid()) {
+      const auto& bytes = res.bytes();
+      return std::string(bytes.begin(), bytes.end());
+    }
+  }
+  return {};
 }
 
 }  // namespace
@@ -133,26 +153,16 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
       return out;
     }
   }
-  if (options.decode_raw) {
-    // The frame's bounding box in the image.
-    double u0 = 1e9, v0 = 1e9, u1 = -1e9, v1 = -1e9;
-    for (double sx : {-1.0, 1.0})
-      for (double sy : {-1.0, 1.0}) {
-        const Eigen::Vector2d p = to_px(sx * 0.5 * g.side(), sy * 0.5 * g.side());
-        u0 = std::min(u0, p.x());
-        u1 = std::max(u1, p.x());
-        v0 = std::min(v0, p.y());
-        v1 = std::max(v1, p.y());
-      }
-    cv::Rect roi(static_cast<int>(u0) - 4, static_cast<int>(v0) - 4, static_cast<int>(u1 - u0) + 9,
-                 static_cast<int>(v1 - v0) + 9);
-    roi &= cv::Rect(0, 0, gray.cols, gray.rows);
-    if (roi.width > 16 && roi.height > 16) {
-      std::string text = decode_raw(gray, roi);
-      if (!text.empty()) {
-        out.text = std::move(text);
-        return out;
-      }
+  if (options.decode_raw && best_px_per_module >= 0.9) {
+    // The inside of the frame's stroke (the QR code and its quiet zone) at 6 output pixels per module
+    // of the densest version the standard allows (version 10, 57 modules), whatever the view.
+    const double half_inside = 0.5 * g.s(g.frame_side - 2 * g.frame_stroke) - 0.1 * g.s(g.frame_stroke);
+    const int n10 = 17 + 4 * marker::kMaxQrVersion;
+    const int px = static_cast<int>(std::ceil(6.0 * n10 * half_inside / half));
+    std::string text = decode_rectified(gray, to_px, half_inside, px);
+    if (!text.empty()) {
+      out.text = std::move(text);
+      return out;
     }
   }
   out.error = best_px_per_module < 0.9 ? "QR modules too small to sample" : "QR code not decoded";
