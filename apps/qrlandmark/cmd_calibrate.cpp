@@ -15,6 +15,8 @@
 #include "qrlandmark/calib.hpp"
 #include "qrlandmark/camera.hpp"
 #include "qrlandmark/common.hpp"
+#include "qrlandmark/detect.hpp"
+#include "qrlandmark/marker.hpp"
 
 namespace {
 
@@ -150,17 +152,44 @@ struct ViewSpec {
   std::string label;  // "before", "after #2", for messages
   std::optional<fs::path> image;
   std::optional<std::array<Eigen::Vector2d, 4>> corners;
+  bool detected = false;  // corners and pose from the detector (which also fits the ring)
 };
 
-// The per-image measurement cam_T_target(image): from the target's 4 corner pixels. Until the landmark
-// detector (qrl::detect) is wired in here, the corners come from the command line.
-qrl::calib::TargetPose measure_view(const qrl::camera::Camera& cam, const ViewSpec& v, double side,
-                                    double sigma) {
+// The per-image measurement cam_T_target(image): from the target's 4 corner pixels, given by hand or,
+// for an image without them, found by the landmark detector (the landmark's frame is the target; its
+// corners are the projections of the detector's pose, which also fits the ring). A plain black
+// rectangle (the paper's target) needs its corners given by hand.
+qrl::calib::TargetPose measure_view(const qrl::camera::Camera& cam, ViewSpec& v, double side, double sigma) {
   if (!v.corners) {
-    throw UsageError(
-        v.label + ": automatic detection of the target is not available yet; give its corners with " +
-        (v.label == "before" ? std::string("--corners-before") : std::string("--corners-after")) +
-        " u1,v1,...,u4,v4");
+    if (!v.image) {
+      throw UsageError(v.label + ": give an image or the target's corners (" +
+                       (v.label == "before" ? std::string("--corners-before") : std::string("--corners-after")) +
+                       " u1,v1,...,u4,v4)");
+    }
+    const cv::Mat img = cv::imread(v.image->string(), cv::IMREAD_GRAYSCALE);
+    qrl::detect::Options opt;
+    opt.geometry.scale = side / qrl::marker::Geometry{}.frame_side;
+    opt.decode = false;
+    if (std::string why = opt.validate(); !why.empty()) throw UsageError("--target-side: " + why);
+    const qrl::detect::Detections d = qrl::detect::detect(img, cam, opt);
+    std::vector<const qrl::detect::Landmark*> framed;
+    for (const auto& lm : d.landmarks)
+      if (lm.stage != qrl::detect::Stage::Rings && lm.pose) framed.push_back(&lm);
+    if (framed.empty()) {
+      throw qrl::Error(v.label + ": no landmark frame found in '" + v.image->string() +
+                       "' (give the target's corners by hand if it is not a qrlandmark landmark)");
+    }
+    if (framed.size() > 1) {
+      throw qrl::Error(v.label + ": " + std::to_string(framed.size()) + " landmarks in '" + v.image->string() +
+                       "'; the target must be the only one (or give its corners by hand)");
+    }
+    v.corners = framed[0]->corners_px;
+    v.detected = true;
+    qrl::calib::TargetPose p;
+    p.cam_T_target = framed[0]->pose->best.cam_T_landmark;
+    p.rms_px = framed[0]->pose->best.rms_error_px;
+    p.ambiguous = framed[0]->ambiguous;
+    return p;
   }
   return qrl::calib::cam_T_target_from_corners(cam, *v.corners, side, sigma);
 }
@@ -238,7 +267,7 @@ void run_extrinsics(const ExtrinsicsFlags& f) {
   std::vector<cb::TargetPose> poses;
   std::cout << "view       angle_deg  rms_px  distance_m\n";
   for (size_t i = 0; i < views.size(); ++i) {
-    cb::TargetPose p = measure_view(cam, views[i], f.target_side, f.corner_sigma);
+    const cb::TargetPose p = measure_view(cam, views[i], f.target_side, f.corner_sigma);
     if (!p.ok()) throw qrl::Error(views[i].label + ": " + p.failure);
     if (p.ambiguous) {
       qrl::cli::warn(views[i].label +
@@ -270,8 +299,12 @@ void run_extrinsics(const ExtrinsicsFlags& f) {
               qrl::rad2deg(worst_rot), worst_xy, r.z_spread, r.xy_noise_gain);
   std::cout << "  urdf: " << cb::urdf_origin(r.robot_T_cam) << "\n";
 
-  // Step 5: the joint refinement on every view's corners (separate step; --no-refine skips it).
-  if (f.no_refine) {
+  // Step 5: the joint refinement on every view's corners (separate step; --no-refine skips it). Not
+  // for views the detector measured: its poses also fit the ring's hundreds of edge points, and a
+  // corners-only fit of them is worse (tests/calib/extrinsics_e2e_test.cpp: 2.9 mm against 0.15 mm).
+  const bool detected = std::any_of(views.begin(), views.end(), [](const ViewSpec& v) { return v.detected; });
+  if (detected && !f.no_refine) std::cout << "refinement skipped: the detector's poses use the ring as well as the corners\n";
+  if (f.no_refine || detected) {
     cb::write_extrinsics(f.output, r, in);
   } else {
     std::vector<cb::CornerView> cv;
