@@ -41,7 +41,6 @@ struct Options {
   double corner_sigma_px = 0.0;     // corner noise for the covariance; 0 = from the line-fit residuals
   // step 4
   bool decode = true;
-  bool decode_raw = true;           // also give zxing-cpp the raw region, rectified through the frame's homography
   // debugging
   bool keep_rejected = false;       // fill Detections::rejected
   std::string validate() const;     // empty when valid, else names the bad field

@@ -18,7 +18,47 @@
 namespace qrl::detect::internal {
 namespace {
 
-std::string decode_pure(const std::vector<uint8_t>& dark, int n) {
+// Overwrites the function patterns of a version-v symbol (finder patterns with their separators,
+// timing patterns, alignment patterns, the dark module) with their true values: they carry no data,
+// so this only removes sampling errors there. It also makes the symbol safe to give to zxing-cpp:
+// its pure-symbol detector asserts that the finder patterns' centres are black, and Debian's
+// zxing-cpp 1.4 keeps assertions on (an abort of the whole process, zxing-cpp issue #308).
+void force_function_patterns(std::vector<uint8_t>& dark, int v) {
+  const int n = 17 + 4 * v;
+  auto set = [&](int r, int c, bool d) {
+    if (r >= 0 && c >= 0 && r < n && c < n) dark[static_cast<size_t>(r) * n + c] = d ? 1 : 0;
+  };
+  for (const auto& [r0, c0] : {std::pair{0, 0}, {0, n - 7}, {n - 7, 0}}) {
+    for (int r = -1; r <= 7; ++r) {
+      for (int c = -1; c <= 7; ++c) {
+        const int m = std::max(std::abs(2 * r - 6), std::abs(2 * c - 6)) / 2;  // Chebyshev ring 0..4
+        set(r0 + r, c0 + c, m == 3 || m <= 1);
+      }
+    }
+  }
+  for (int i = 8; i < n - 8; ++i) {
+    set(6, i, i % 2 == 0);
+    set(i, 6, i % 2 == 0);
+  }
+  static constexpr int kAlign[11][3] = {{0, 0, 0},   {0, 0, 0},   {6, 18, 0}, {6, 22, 0}, {6, 26, 0}, {6, 30, 0},
+                                        {6, 34, 0},  {6, 22, 38}, {6, 24, 42}, {6, 26, 46}, {6, 28, 50}};
+  std::vector<int> centres;
+  for (int k = 0; k < 3; ++k)
+    if (kAlign[v][k]) centres.push_back(kAlign[v][k]);
+  for (int ar : centres) {
+    for (int ac : centres) {
+      const bool on_finder = (ar == 6 && ac == 6) || (ar == 6 && ac == centres.back()) || (ar == centres.back() && ac == 6);
+      if (on_finder) continue;
+      for (int r = -2; r <= 2; ++r)
+        for (int c = -2; c <= 2; ++c) set(ar + r, ac + c, std::max(std::abs(r), std::abs(c)) != 1);
+    }
+  }
+  set(4 * v + 9, 8, true);
+}
+
+std::string decode_pure(std::vector<uint8_t> dark, int v) {
+  const int n = 17 + 4 * v;
+  force_function_patterns(dark, v);
   const int cell = 4, quiet = 4;
   const int side = (n + 2 * quiet) * cell;
   cv::Mat img(side, side, CV_8U, cv::Scalar(255));
@@ -33,39 +73,6 @@ std::string decode_pure(const std::vector<uint8_t>& dark, int n) {
   if (!res.isValid()) return {};
   const auto& b = res.bytes();
   return std::string(b.begin(), b.end());
-}
-
-// The raw region, rectified: the inside of the frame resampled through the frame's homography (and
-// the lens model) into an upright square image, given to zxing-cpp's own binarizer and pure-symbol
-// sampler. Not its finder-pattern detector: Debian's zxing-cpp 1.4 is built with assertions, and
-// that detector aborts the process on some images (zxing-cpp issue #308), which a robot reading
-// untrusted scenes cannot afford. The rectification already did that detector's job.
-template <class ToPx>
-std::string decode_rectified(const cv::Mat& gray, const ToPx& to_px, double half_inside, int px) {
-  cv::Mat map_x(px, px, CV_32F), map_y(px, px, CV_32F);
-  for (int r = 0; r < px; ++r) {
-    for (int c = 0; c < px; ++c) {
-      const double right = -half_inside + 2 * half_inside * (c + 0.5) / px;
-      const double up = half_inside - 2 * half_inside * (r + 0.5) / px;
-      const Eigen::Vector2d p = to_px(right, up);
-      map_x.at<float>(r, c) = static_cast<float>(p.x());
-      map_y.at<float>(r, c) = static_cast<float>(p.y());
-    }
-  }
-  cv::Mat rect;
-  cv::remap(gray, rect, map_x, map_y, cv::INTER_CUBIC, cv::BORDER_REPLICATE);
-  ZXing::DecodeHints hints;
-  hints.setFormats(ZXing::BarcodeFormat::QRCode).setIsPure(true).setTryRotate(false).setTryHarder(false);
-  for (const ZXing::Binarizer b : {ZXing::Binarizer::LocalAverage, ZXing::Binarizer::GlobalHistogram}) {
-    hints.setBinarizer(b);
-    const ZXing::ImageView view(rect.data, rect.cols, rect.rows, ZXing::ImageFormat::Lum, static_cast<int>(rect.step));
-    const ZXing::Result res = ZXing::ReadBarcode(view, hints);
-    if (res.isValid()) {
-      const auto& bytes = res.bytes();
-      return std::string(bytes.begin(), bytes.end());
-    }
-  }
-  return {};
 }
 
 }  // namespace
@@ -129,7 +136,7 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
     }
     dark.assign(s.size(), 0);
     for (size_t i = 0; i < s.size(); ++i) dark[i] = s[i] < t;
-    std::string text = decode_pure(dark, n);
+    std::string text = decode_pure(dark, v);
     if (text.empty()) {
       // Blur lightens isolated dark modules and darkens isolated light ones: blend in the local mean.
       for (int r = 0; r < n; ++r)
@@ -145,23 +152,11 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
             }
           dark[static_cast<size_t>(r) * n + c] = s[static_cast<size_t>(r) * n + c] < 0.5 * t + 0.5 * sum / cnt;
         }
-      text = decode_pure(dark, n);
+      text = decode_pure(dark, v);
     }
     if (!text.empty()) {
       out.text = std::move(text);
       out.version = v;
-      return out;
-    }
-  }
-  if (options.decode_raw && best_px_per_module >= 0.9) {
-    // The inside of the frame's stroke (the QR code and its quiet zone) at 6 output pixels per module
-    // of the densest version the standard allows (version 10, 57 modules), whatever the view.
-    const double half_inside = 0.5 * g.s(g.frame_side - 2 * g.frame_stroke) - 0.1 * g.s(g.frame_stroke);
-    const int n10 = 17 + 4 * marker::kMaxQrVersion;
-    const int px = static_cast<int>(std::ceil(6.0 * n10 * half_inside / half));
-    std::string text = decode_rectified(gray, to_px, half_inside, px);
-    if (!text.empty()) {
-      out.text = std::move(text);
       return out;
     }
   }

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <set>
+
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
@@ -146,4 +149,30 @@ TEST(Detect, FilledDiscsAndThinCirclesAreRejected) {
   cv::circle(img, {300, 380}, 30, cv::Scalar(30), 2, cv::LINE_AA);
   auto d = qrl::detect::detect(img, s.cam);
   EXPECT_EQ(d.landmarks.size(), 0u);
+}
+
+// Long navigation payloads need QR versions 7-10, whose 6 alignment patterns the reader rebuilds
+// before zxing-cpp decodes the sampled symbol: every version of the standard must read.
+TEST(Detect, EveryQrVersionUpToTheStandardsLimitIsRead) {
+  Scene s;
+  std::string items;
+  std::set<int> versions;
+  for (int k = 0; k < 9; ++k) {
+    char item[32];
+    std::snprintf(item, sizeof item, "w%d%04d %04d %04d %04d", k, 10 * k, 0, 10 * k + 100, 0);
+    items += item;
+    if (k < 3 && k != 2) continue;
+    const qrl::marker::Pattern pattern("xy:0500,0400" + items + "000");
+    qrl::imaging::SceneLandmark lm{&pattern, qrl::imaging::view_pose(0.6, 0.2, 0.05, 0.1, {0, 0}, &s.cam)};
+    qrl::imaging::RenderOptions opt;
+    opt.noise_sigma = 2;
+    auto r = qrl::imaging::render(s.cam, lm, opt);
+    auto d = qrl::detect::detect(r.image, s.cam);
+    ASSERT_EQ(d.landmarks.size(), 1u) << k + 1 << " items";
+    EXPECT_EQ(d.landmarks[0].stage, qrl::detect::Stage::Decoded) << k + 1 << " items: " << d.landmarks[0].read_error;
+    EXPECT_EQ(d.landmarks[0].payload_text, "xy:0500,0400" + items + "000");
+    versions.insert(d.landmarks[0].qr_version);
+  }
+  EXPECT_TRUE(versions.count(10)) << "the 9-item payload is version 10";
+  EXPECT_GE(versions.size(), 4u);
 }
