@@ -41,6 +41,11 @@ struct Options {
   double corner_sigma_px = 0.0;     // corner noise for the covariance; 0 = from the line-fit residuals
   // step 4
   bool decode = true;
+  // When the QR modules are under 3 px and sampling them one by one fails: solve for all modules
+  // jointly, modelling each pixel as the blurred area average of the modules it covers (blur
+  // estimated from the ring's edge). Reads 1.2-1.7x further; costs ~10-30 ms per landmark where it
+  // runs (1.3-2.5 m with the paper's camera). A video loop that only needs the pose can turn it off.
+  bool joint_read = true;
   // debugging
   bool keep_rejected = false;       // fill Detections::rejected
   std::string validate() const;     // empty when valid, else names the bad field

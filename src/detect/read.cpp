@@ -11,6 +11,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
+#include <optional>
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
 #include <opencv2/imgproc.hpp>
 
 #include "internal.hpp"
@@ -75,6 +79,127 @@ std::string decode_pure(std::vector<uint8_t> dark, int v) {
   return std::string(b.begin(), b.end());
 }
 
+// The image's blur (Gaussian sigma, px) from the ring's outer edge (ink inside, the white margin
+// outside): the half width at half maximum of the edge's derivative on its ink side, over 32
+// normals, median; the pixel's own box and the bilinear sampling (sigma 0.5 px, measured on sharp
+// renders) taken out in quadrature.
+double estimate_blur(const cv::Mat& gray, const Ellipse& outer) {
+  std::vector<double> widths;
+  for (int k = 0; k < 32; ++k) {
+    Eigen::Vector2d nrm;
+    const Eigen::Vector2d p = ellipse_point(outer, 2 * M_PI * (k + 0.5) / 32, &nrm);
+    constexpr double step = 0.125;
+    constexpr int half = 40;  // +-5 px
+    double prof[2 * half + 1];
+    bool ok = true;
+    for (int i = -half; i <= half; ++i) {
+      const Eigen::Vector2d q = p + (i * step) * nrm;
+      prof[i + half] = sample(gray, q.x(), q.y());
+      if (std::isnan(prof[i + half])) ok = false;
+    }
+    if (!ok) continue;
+    double d[2 * half + 1] = {};
+    int best = -1;
+    for (int i = 4; i <= 2 * half - 4; ++i) {
+      d[i] = (prof[i + 4] - prof[i - 4]) / (8 * step);
+      if (best < 0 || d[i] > d[best]) best = i;
+    }
+    if (best < 8 || best > 2 * half - 8 || d[best] <= 0) continue;
+    int j = best;
+    while (j > 4 && d[j] > 0.5 * d[best]) --j;
+    if (j <= 4) continue;
+    const double frac = (d[j + 1] - 0.5 * d[best]) / std::max(1e-9, d[j + 1] - d[j]);
+    widths.push_back((best - (j + 1) + frac) * step);
+  }
+  if (widths.size() < 8) return 0.0;
+  std::nth_element(widths.begin(), widths.begin() + widths.size() / 2, widths.end());
+  const double sigma_total = widths[widths.size() / 2] / 1.1774;
+  return std::sqrt(std::max(0.0, sigma_total * sigma_total - 0.5 * 0.5));
+}
+
+// The pixel box blurred by a Gaussian of `sigma`, integrated over [d - h/2, d + h/2] on one axis.
+double box_gauss(double d, double h, double sigma) {
+  if (sigma < 1e-3) return std::max(0.0, std::min(d + h / 2, 0.5) - std::max(d - h / 2, -0.5));
+  const auto F = [sigma](double x) {  // integral of (box * Gaussian) up to x, box [-1/2, 1/2]
+    const double s2 = sigma * std::sqrt(2.0);
+    const auto G = [s2, sigma](double t) {  // integral of Phi(t / sigma)
+      return t * 0.5 * (1 + std::erf(t / s2)) + sigma / std::sqrt(2 * M_PI) * std::exp(-t * t / (2 * sigma * sigma));
+    };
+    return G(x + 0.5) - G(x - 0.5);
+  };
+  return F(d + h / 2) - F(d - h / 2);
+}
+
+// The modules' reflectances by least squares when they are too small to sample one by one (below ~3
+// pixels): every pixel of the symbol is modelled as the area average of the modules its footprint
+// covers (3x3 sub-samples through the inverse homography), ink + (paper - ink) * sum_m w_pm x_m,
+// with the quiet zone's white beyond a one-module border, and x solved with a small Tikhonov pull
+// towards grey. This undoes the mixing of neighbouring modules in each pixel that makes centre
+// samples lose their contrast at 1-2 pixels per module. Returns x (0 ink, 1 paper), row-major n x n.
+template <class ToPlane>
+std::vector<double> deconvolved_modules(const cv::Mat& gray, const ToPlane& to_plane, const cv::Rect& box, double half,
+                                        int n, double ink, double paper, double blur_sigma) {
+  // Sub-samples of each pixel's footprint with the blur: a grid of step h over the pixel plus
+  // 2 sigma, each weighted by the blurred box over its cell.
+  const double h = blur_sigma > 0.3 ? 0.5 : 1.0 / 3;
+  const int reach = static_cast<int>(std::ceil((0.5 + 2 * blur_sigma) / h - 0.5));
+  std::vector<double> axis_w;
+  for (int i = -reach; i <= reach; ++i) axis_w.push_back(box_gauss(i * h, h, blur_sigma));
+  const int nb = n + 2;  // with the one-module border
+  const double m = 2 * half / n;
+  std::vector<Eigen::Triplet<double>> triplets;
+  std::vector<double> rhs;
+  std::vector<std::pair<int, double>> w;
+  int row = 0;
+  for (int v = box.y; v < box.y + box.height; ++v) {
+    for (int u = box.x; u < box.x + box.width; ++u) {
+      w.clear();
+      double outside = 0;
+      int inside_symbol = 0;
+      double total = 0;
+      for (int j = -reach; j <= reach; ++j) {
+        for (int i = -reach; i <= reach; ++i) {
+          const double wt = axis_w[static_cast<std::size_t>(i + reach)] * axis_w[static_cast<std::size_t>(j + reach)];
+          total += wt;
+          const Eigen::Vector2d q = to_plane(Eigen::Vector2d(u + i * h, v + j * h));  // (right, up)
+          const int c = static_cast<int>(std::floor((q.x() + half) / m)), r = static_cast<int>(std::floor((half - q.y()) / m));
+          if (c < -1 || r < -1 || c > n || r > n) {
+            outside += wt;
+            continue;
+          }
+          if (c >= 0 && r >= 0 && c < n && r < n) ++inside_symbol;
+          const int idx = (r + 1) * nb + (c + 1);
+          auto it = std::find_if(w.begin(), w.end(), [idx](const auto& e) { return e.first == idx; });
+          if (it == w.end()) w.emplace_back(idx, wt);
+          else it->second += wt;
+        }
+      }
+      for (auto& e : w) e.second /= total;
+      outside /= total;
+      if (inside_symbol == 0) continue;
+      for (const auto& [idx, wt] : w) triplets.emplace_back(row, idx, wt);
+      rhs.push_back((gray.at<uint8_t>(v, u) - ink) / (paper - ink) - outside);
+      ++row;
+    }
+  }
+  if (row < nb * nb / 2) return {};
+  Eigen::SparseMatrix<double> A(row, nb * nb);
+  A.setFromTriplets(triplets.begin(), triplets.end());
+  const Eigen::Map<const Eigen::VectorXd> y(rhs.data(), row);
+  const double lambda = 0.02;
+  Eigen::SparseMatrix<double> N = A.transpose() * A;
+  for (int k = 0; k < nb * nb; ++k) N.coeffRef(k, k) += lambda;
+  Eigen::VectorXd b = A.transpose() * y;
+  b.array() += lambda * 0.5;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(N);
+  if (solver.info() != Eigen::Success) return {};
+  const Eigen::VectorXd x = solver.solve(b);
+  std::vector<double> out(static_cast<std::size_t>(n) * n);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) out[static_cast<std::size_t>(r) * n + c] = x((r + 1) * nb + (c + 1));
+  return out;
+}
+
 }  // namespace
 
 ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::Matrix3d& H,
@@ -87,8 +212,50 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
     if (cam.has_distortion()) p = cam.to_pixel(cam.distort(cam.to_normalised(p)));
     return p;
   };
+  // Pixel (distorted) -> (right, up) on the plane.
+  const Eigen::Matrix3d Hinv = H.inverse();
+  auto to_plane = [&](const Eigen::Vector2d& px) {
+    Eigen::Vector2d q = px;
+    if (cam.has_distortion()) q = cam.undistort_pixel(px).point;
+    const Eigen::Vector3d X = Hinv * Eigen::Vector3d(q.x(), q.y(), 1.0);
+    return Eigen::Vector2d(-X.y() / X.z(), X.x() / X.z());
+  };
   ReadResult out;
   std::vector<double> s;
+  std::optional<double> blur;  // estimated once, when the joint solve is first needed
+  // Which versions are worth the joint solve: the timing patterns (row and column 6 between the
+  // finder patterns alternate dark, light) correlate with the samples at their module centres
+  // even where the modules are too small to classify one by one. The two best are tried.
+  std::vector<std::pair<double, int>> timing_score;
+  for (int v = 1; v <= marker::kMaxQrVersion; ++v) {
+    const int n = 17 + 4 * v;
+    const double m = 2 * half / n;
+    std::vector<double> vals, expect;
+    for (int i = 8; i < n - 8; ++i) {
+      for (int axis = 0; axis < 2; ++axis) {
+        const int r = axis ? i : 6, c = axis ? 6 : i;
+        const Eigen::Vector2d p = to_px(-half + (c + 0.5) * m, half - (r + 0.5) * m);
+        const double val = sample(gray, p.x(), p.y());
+        if (std::isnan(val)) continue;
+        vals.push_back(val);
+        expect.push_back(i % 2 == 0 ? -1.0 : 1.0);
+      }
+    }
+    if (vals.size() < 4) continue;
+    const double mean = std::accumulate(vals.begin(), vals.end(), 0.0) / static_cast<double>(vals.size());
+    double sxy = 0, sxx = 0;
+    for (std::size_t k = 0; k < vals.size(); ++k) {
+      sxy += (vals[k] - mean) * expect[k];
+      sxx += (vals[k] - mean) * (vals[k] - mean);
+    }
+    timing_score.emplace_back(sxx > 0 ? sxy / std::sqrt(sxx * static_cast<double>(vals.size())) : 0.0, v);
+  }
+  std::sort(timing_score.rbegin(), timing_score.rend());
+  const auto worth_solving = [&](int v) {
+    for (std::size_t k = 0; k < std::min<std::size_t>(2, timing_score.size()); ++k)
+      if (timing_score[k].second == v) return true;
+    return false;
+  };
   std::vector<uint8_t> dark;
   double best_px_per_module = 0;
   for (int v = 1; v <= marker::kMaxQrVersion; ++v) {
@@ -153,6 +320,29 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
           dark[static_cast<size_t>(r) * n + c] = s[static_cast<size_t>(r) * n + c] < 0.5 * t + 0.5 * sum / cnt;
         }
       text = decode_pure(dark, v);
+    }
+    if (text.empty() && options.joint_read && mpx < 3.0 && worth_solving(v)) {
+      // Too small to sample one by one: solve for the modules jointly.
+      const double mb = half + m;  // with the border
+      double u0 = 1e9, v0 = 1e9, u1 = -1e9, v1 = -1e9;
+      for (double sx : {-1.0, 1.0})
+        for (double sy : {-1.0, 1.0}) {
+          const Eigen::Vector2d p = to_px(sx * mb, sy * mb);
+          u0 = std::min(u0, p.x()), u1 = std::max(u1, p.x()), v0 = std::min(v0, p.y()), v1 = std::max(v1, p.y());
+        }
+      cv::Rect box(static_cast<int>(std::floor(u0)), static_cast<int>(std::floor(v0)), static_cast<int>(u1 - u0) + 2,
+                   static_cast<int>(v1 - v0) + 2);
+      box &= cv::Rect(0, 0, gray.cols, gray.rows);
+      if (!blur) blur = estimate_blur(gray, ring.outer);
+      const double blur_sigma = *blur;
+      if (box.area() > 0 && box.area() < 200000) {
+        const std::vector<double> x =
+            deconvolved_modules(gray, to_plane, box, half, n, ring.ink_level, ring.paper_level, blur_sigma);
+        if (!x.empty()) {
+          for (std::size_t i = 0; i < x.size(); ++i) dark[i] = x[i] < 0.5;
+          text = decode_pure(dark, v);
+        }
+      }
     }
     if (!text.empty()) {
       out.text = std::move(text);
