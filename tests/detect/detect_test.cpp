@@ -176,3 +176,20 @@ TEST(Detect, EveryQrVersionUpToTheStandardsLimitIsRead) {
   EXPECT_TRUE(versions.count(10)) << "the 9-item payload is version 10";
   EXPECT_GE(versions.size(), 4u);
 }
+
+// Modules of ~1.6 px (2.2 m, the paper's camera) and 0.5 px of blur: too small to classify one by
+// one; the joint solve with the blur measured on the ring reads them.
+TEST(Detect, SmallBlurredModulesAreReadByTheJointSolve) {
+  Scene s;
+  for (int seed = 1; seed <= 3; ++seed) {
+    qrl::imaging::RenderOptions opt;
+    opt.defocus_sigma_px = 0.5;
+    opt.noise_sigma = 3;
+    opt.seed = static_cast<std::uint64_t>(seed);
+    auto r = s.render(2.2, 5.0 * seed, opt, 2, 3);
+    auto d = qrl::detect::detect(r.image, s.cam);
+    ASSERT_EQ(d.landmarks.size(), 1u);
+    EXPECT_EQ(d.landmarks[0].stage, qrl::detect::Stage::Decoded) << "seed " << seed << ": " << d.landmarks[0].read_error;
+    EXPECT_EQ(d.landmarks[0].payload_text, kObject);
+  }
+}
