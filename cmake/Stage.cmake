@@ -14,6 +14,16 @@ if(QRL_SANITIZE)
   target_compile_options(qrl_build_flags INTERFACE -Wno-error=maybe-uninitialized)
 endif()
 
+if(QRL_FUZZ)
+  # Coverage instrumentation for libFuzzer plus both sanitizers in every stage; the fuzz targets link
+  # the fuzzer runtime (fuzz/CMakeLists.txt).
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "QRL_FUZZ=ON needs clang: configure a separate tree with CC=clang CXX=clang++")
+  endif()
+  target_compile_options(qrl_build_flags INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+                         -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
+endif()
+
 # qrl_stage(NAME DEPS ...): the library of one pipeline stage, built from src/NAME/*.cpp.
 function(qrl_stage name)
   cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})

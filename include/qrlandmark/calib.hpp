@@ -19,6 +19,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "qrlandmark/camera.hpp"
@@ -163,6 +164,8 @@ void write_extrinsics(const std::filesystem::path& path, const ExtrinsicsResult&
 // Reads robot_T_cam back from an extrinsics file (translation + rotation). Throws qrl::Error naming the
 // file, the key and the line for a missing key, a wrong count, or a rotation that is not orthonormal.
 Eigen::Isometry3d read_extrinsics(const std::filesystem::path& path);
+// The same from the file's text; errors name `source` instead of the file.
+Eigen::Isometry3d parse_extrinsics(std::string_view yaml_text, const std::string& source = "extrinsics");
 
 // ---------------------------------------------------------------------------- per-image measurement
 

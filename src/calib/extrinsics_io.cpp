@@ -155,11 +155,13 @@ void write_extrinsics(const std::filesystem::path& path, const ExtrinsicsResult&
 }
 
 Eigen::Isometry3d read_extrinsics(const std::filesystem::path& path) {
-  const std::string file = path.string();
-  const std::string text = read_file(path);
+  return parse_extrinsics(read_file(path), path.string());
+}
+
+Eigen::Isometry3d parse_extrinsics(std::string_view text, const std::string& file) {
   YAML::Node root;
   try {
-    root = YAML::Load(text);
+    root = YAML::Load(std::string(text));
   } catch (const YAML::ParserException& e) {
     fail(file, e.mark, "(document)", e.msg);
   }
