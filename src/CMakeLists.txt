@@ -2,7 +2,7 @@
 qrl_stage(common   DEPS Eigen3::Eigen)
 qrl_stage(payload  DEPS qrl_common nlohmann_json::nlohmann_json)
 qrl_stage(marker   DEPS qrl_payload PkgConfig::QRENCODE PkgConfig::CAIRO png opencv_core opencv_imgproc opencv_imgcodecs)
-qrl_stage(camera   DEPS qrl_common yaml-cpp opencv_core)
+qrl_stage(camera   DEPS qrl_common yaml-cpp opencv_core opencv_imgcodecs)
 qrl_stage(pose     DEPS qrl_common)
 qrl_stage(imaging  DEPS qrl_marker qrl_camera opencv_imgproc opencv_imgcodecs)
 qrl_stage(detect   DEPS qrl_marker qrl_camera qrl_pose qrl_payload ZXing::ZXing opencv_imgproc)

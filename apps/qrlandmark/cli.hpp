@@ -9,6 +9,8 @@
 #include <functional>
 #include <string>
 
+#include "qrlandmark/camera.hpp"
+
 namespace qrl::cli {
 
 using Setup = std::function<void(CLI::App& root)>;
@@ -24,5 +26,10 @@ CLI::App& group(CLI::App& parent, const std::string& name, const std::string& de
 
 // Progress and warnings go to stderr.
 void warn(const std::string& message);
+
+// The camera of a --camera flag (every command the same way): 'paper', or a camera_info YAML file.
+// A value that is neither is a usage error (qrl::UsageError, exit 2); a file that is no valid
+// camera_info is a runtime failure (qrl::Error, exit 1).
+camera::Camera camera_flag(const std::string& flag, const std::string& value);
 
 }  // namespace qrl::cli

@@ -169,8 +169,7 @@ void check_image_size(const qrl::camera::Camera& cam, const std::string& camera_
   std::error_code ec;
   if (!fs::is_regular_file(image, ec))
     throw qrl::Error("cannot read image '" + image.string() + "': no such file");
-  const cv::Mat m = cv::imread(image.string(), cv::IMREAD_UNCHANGED);
-  if (m.empty()) throw qrl::Error("cannot read image '" + image.string() + "': not a readable image");
+  const cv::Mat m = qrl::camera::read_image(image, cv::IMREAD_UNCHANGED);
   if (m.cols != cam.width || m.rows != cam.height) {
     throw qrl::Error("image '" + image.string() + "' is " + std::to_string(m.cols) + "x" +
                      std::to_string(m.rows) + " but the camera '" + camera_arg + "' is calibrated for " +
@@ -229,7 +228,7 @@ void run_extrinsics(const ExtrinsicsFlags& f) {
   }
 
   // Step 2: the camera and the images.
-  const qrl::camera::Camera cam = qrl::camera::resolve_camera(f.camera);
+  const qrl::camera::Camera cam = qrl::cli::camera_flag("--camera", f.camera);
   for (const ViewSpec& v : views) {
     if (v.image) check_image_size(cam, f.camera, *v.image);
   }

@@ -108,6 +108,9 @@ void process(const std::string& name, const cv::Mat& img, const camera::Camera& 
     cv::Mat ann = detect::annotate(img, cam, d, opt);
     char buf[32];
     std::snprintf(buf, sizeof buf, "%06d", index);
+    std::error_code ec;
+    fs::create_directories(a.annotate_dir, ec);
+    if (ec) throw Error("cannot create --annotate folder '" + a.annotate_dir + "': " + ec.message());
     fs::path out = fs::path(a.annotate_dir) / (fs::path(name).stem().string() + "_" + buf + ".png");
     write_file_atomic_with(out, [&](const fs::path& tmp) {
       std::vector<uchar> bytes;
@@ -119,15 +122,15 @@ void process(const std::string& name, const cv::Mat& img, const camera::Camera& 
 }
 
 int run(const LocateArgs& a) {
-  const camera::Camera cam = camera::resolve_camera(a.camera);
+  const camera::Camera cam = camera_flag("--camera", a.camera);
   detect::Options opt;
   opt.geometry.scale = a.scale;
   opt.decode = !a.no_decode;
   if (std::string why = opt.validate(); !why.empty()) throw UsageError("--scale: " + why);
-  if (!a.annotate_dir.empty()) {
+  if (!a.annotate_dir.empty()) {  // checked now, created with the first annotated image
     std::error_code ec;
-    fs::create_directories(a.annotate_dir, ec);
-    if (ec) throw Error("cannot create --annotate folder '" + a.annotate_dir + "': " + ec.message());
+    if (fs::exists(a.annotate_dir, ec) && !fs::is_directory(a.annotate_dir, ec))
+      throw Error("--annotate '" + a.annotate_dir + "' exists and is not a folder");
   }
   std::vector<std::string> files;
   for (const auto& in : a.inputs) {
@@ -157,8 +160,7 @@ int run(const LocateArgs& a) {
         }
         if (n == 0) throw Error("the video has no frames");
       } else {
-        cv::Mat img = cv::imread(f, cv::IMREAD_UNCHANGED);
-        if (img.empty()) throw Error("not a readable image (unsupported format, truncated or empty)");
+        cv::Mat img = camera::read_image(f, cv::IMREAD_UNCHANGED);
         if (img.depth() != CV_8U) {
           double mx = img.depth() == CV_16U ? 1.0 / 257.0 : 1.0;
           img.convertTo(img, CV_8U, mx);

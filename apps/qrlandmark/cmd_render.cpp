@@ -118,11 +118,7 @@ void run(const Flags& f) {
   if (const std::string why = geometry.validate(); !why.empty()) throw UsageError("--scale: " + why);
   const qrl::marker::Rgb colour = qrl::marker::parse_colour(f.ring_colour);
 
-  const bool camera_is_file = f.camera != qrl::camera::kPaperCameraName;
-  if (camera_is_file && !fs::is_regular_file(f.camera)) {
-    throw UsageError("--camera '" + f.camera + "': neither 'paper' nor an existing camera_info YAML file");
-  }
-  const qrl::camera::Camera cam = qrl::camera::resolve_camera(f.camera);  // qrl::Error for a bad file
+  const qrl::camera::Camera cam = qrl::cli::camera_flag("--camera", f.camera);
 
   Eigen::Isometry3d cam_T_o;
   if (!f.view.empty() == !f.pose.empty()) throw UsageError("give exactly one of --view and --pose");
@@ -177,9 +173,7 @@ void run(const Flags& f) {
                        "': neither flat, clutter nor an existing image file");
     }
     o.background = im::Background::Image;
-    o.background_image = cv::imread(f.background, f.color ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE);
-    if (o.background_image.empty())
-      throw qrl::Error("--background '" + f.background + "': not a readable image");
+    o.background_image = qrl::camera::read_image(f.background, f.color ? cv::IMREAD_COLOR : cv::IMREAD_GRAYSCALE);
   }
   if (const std::string why = o.validate(); !why.empty()) throw UsageError(flag_of(why) + ": " + why);
 

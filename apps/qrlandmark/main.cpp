@@ -1,8 +1,10 @@
 #include <algorithm>
+#include <cstdlib>
 #include <iostream>
 #include <vector>
 
 #include "cli.hpp"
+#include "qrlandmark/camera.hpp"
 #include "qrlandmark/common.hpp"
 
 namespace qrl::cli {
@@ -26,9 +28,20 @@ CLI::App& group(CLI::App& parent, const std::string& name, const std::string& de
 
 void warn(const std::string& message) { std::cerr << "qrlandmark: warning: " << message << "\n"; }
 
+camera::Camera camera_flag(const std::string& flag, const std::string& value) {
+  std::error_code ec;
+  if (value != camera::kPaperCameraName && !std::filesystem::is_regular_file(value, ec)) {
+    throw UsageError(flag + " '" + value + "': neither 'paper' nor an existing camera_info YAML file");
+  }
+  return camera::resolve_camera(value);  // qrl::Error for a file that is no valid camera_info
+}
+
 }  // namespace qrl::cli
 
 int main(int argc, char** argv) {
+  // Images are untrusted: OpenCV refuses a header announcing more pixels than this before allocating
+  // (its default, 2^30, lets a 30000 x 30000 header allocate 900 MB). 10^8 = a 100-megapixel photo.
+  ::setenv("OPENCV_IO_MAX_IMAGE_PIXELS", "100000000", /*overwrite=*/0);
   CLI::App app{"qrlandmark: QR-code artificial landmarks for indoor service robots"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "qrlandmark 0.1.0");

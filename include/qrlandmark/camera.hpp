@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -114,5 +115,14 @@ Camera read_camera_info(const std::filesystem::path& path);
 std::string camera_info_yaml(const Camera& camera);
 // Atomic (qrl::write_file_atomic). Throws qrl::Error for an invalid camera or a failed write.
 void write_camera_info(const Camera& camera, const std::filesystem::path& path);
+
+// --- image files (from users and cameras: untrusted)
+// Decodes an encoded image with cv::imdecode(bytes, flags) (cv::IMREAD_*), after checks OpenCV does not
+// make: an empty file, a truncated JPEG (which libjpeg would pad with grey and accept). Throws qrl::Error
+// "cannot read image 'SOURCE': ..." for those, for undecodable bytes, and for an image over OpenCV's pixel
+// limit (OPENCV_IO_MAX_IMAGE_PIXELS, which the CLI lowers to 10^8), refused before allocation.
+cv::Mat decode_image(const std::string& bytes, int flags, const std::string& source);
+// read_file + decode_image.
+cv::Mat read_image(const std::filesystem::path& path, int flags);
 
 }  // namespace qrl::camera

@@ -165,8 +165,7 @@ IntrinsicsResult calibrate_intrinsics(std::span<const std::filesystem::path> ima
     if (!std::filesystem::is_regular_file(path, ec)) {
       throw Error("cannot read image '" + path.string() + "': no such file");
     }
-    const cv::Mat grey = cv::imread(path.string(), cv::IMREAD_GRAYSCALE);
-    if (grey.empty()) throw Error("cannot read image '" + path.string() + "': not a readable image");
+    const cv::Mat grey = camera::read_image(path, cv::IMREAD_GRAYSCALE);
     if (first.empty()) {
       size = grey.size();
       first = path.string();
