@@ -44,9 +44,10 @@ for t in "${targets[@]}"; do
     "$BUILD/fuzz/fuzz_$t" -max_total_time="$SECONDS_PER_TARGET" -timeout=20 -rss_limit_mb=2048 \
       -print_final_stats=1 -artifact_prefix="$BUILD/findings/$t-" "$corpus" "$ROOT/fuzz/corpus/$t" \
       >"$log" 2>&1 || rc=$?
-  runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
-  speed=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)
-  cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | cut -d' ' -f2)
+  # (a crash on the first input leaves no statistics: `|| true` keeps set -e from ending the script)
+  runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1 || true)
+  speed=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1 || true)
+  cov=$( (grep -o 'cov: [0-9]*' "$log" || true) | tail -1 | cut -d' ' -f2)
   crashes=$(find "$BUILD/findings" -name "$t-*" -type f | wc -l)
   result=ok
   if [ "$rc" -ne 0 ] || [ "$crashes" -ne 0 ]; then

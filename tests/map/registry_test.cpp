@@ -99,6 +99,34 @@ landmarks:
   EXPECT_TRUE(r.landmarks[1].name.empty());
 }
 
+// Found by fuzz_registry (its first property was too strict): a registry read from rpy and a 4-decimal
+// quaternion and written back reads back with the same ids, kinds, names and xyz exactly and the same
+// rotation to rounding, but not bit for bit (the rotation is rewritten as a quaternion).
+TEST(Registry, RewrittenRpyRegistryKeepsEverythingButRotationBits) {
+  const Registry r = parse_registry(R"(version: 1
+landmarks:
+  - id: 5
+    kind: navigation
+    map_T_landmark:
+      xyz: [1, 2, 1.2]
+      rpy: [0, 0, 1.5707963267948966]
+  - id: 6
+    kind: object
+    name: ~
+    map_T_landmark: {xyz: [0, 0, 0], quat: [0, 0, 0.7071, 0.7071]}
+)",
+                                    "fuzz seed");
+  const Registry again = parse_registry(to_yaml(r), "written");
+  ASSERT_EQ(again.landmarks.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(again.landmarks[i].id, r.landmarks[i].id);
+    EXPECT_EQ(again.landmarks[i].kind, r.landmarks[i].kind);
+    EXPECT_EQ(again.landmarks[i].name, r.landmarks[i].name);
+    EXPECT_EQ(again.landmarks[i].map_T_landmark.translation(), r.landmarks[i].map_T_landmark.translation());
+    EXPECT_TRUE(again.landmarks[i].map_T_landmark.linear().isApprox(r.landmarks[i].map_T_landmark.linear(), 1e-12));
+  }
+}
+
 TEST(Registry, ErrorsNameLineAndField) {
   const std::string head = "version: 1\nlandmarks:\n";
   const std::string good_pose = "    map_T_landmark: {xyz: [0, 0, 1], quat: [0, 0, 0, 1]}\n";
