@@ -147,6 +147,7 @@ void run_build(const BuildFlags& f) {
       ++counts[static_cast<int>(r.outcome)];
       ++total;
       for (const auto& c : r.conflicts) qrl::cli::warn("conflict (" + c.source + "): " + c.message);
+      for (const auto& w : r.warnings) qrl::cli::warn(w);
     }
   }
   mp::save_semantic_map(f.output, map);

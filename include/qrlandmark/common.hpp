@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 namespace qrl {
 
@@ -31,6 +33,11 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view bytes
 // create the file `tmp`; on success it is renamed to `path`, on any failure it is removed.
 void write_file_atomic_with(const std::filesystem::path& path,
                             const std::function<void(const std::filesystem::path& tmp)>& write);
+
+// Several files as one update (a map's YAML + PGM + PNG): every file is first written to a temporary
+// sibling, then all are renamed in order. A crash or error while writing leaves every old file as it
+// was (only a crash between two renames, microseconds apart, can leave a mix). Throws qrl::Error.
+void write_files_atomic(const std::vector<std::pair<std::filesystem::path, std::string>>& files);
 
 // Reads a whole file. Throws qrl::Error naming the file when it cannot be read.
 std::string read_file(const std::filesystem::path& path);

@@ -138,8 +138,9 @@ struct PreviewOptions {
 // Colour preview (PNG bytes), north up like the PGM: unknown grey, free white, walls dark grey, doors
 // green, objects orange.
 std::vector<std::uint8_t> render_preview_png(const OccupancyGrid& grid, const PreviewOptions& preview = {});
-// Writes the PGM, the PNG, then the YAML (last, so that a reader never finds a YAML whose image is
-// missing), each atomically. Returns the paths written.
+// Writes the PGM, the PNG and the YAML as one atomic update (qrl::write_files_atomic: all three are
+// written to temporary files first, then renamed, the YAML last so that a reader never finds a YAML
+// whose image is missing). Returns the paths written.
 MapFiles write_map(const OccupancyGrid& grid, const std::filesystem::path& stem,
                    const PreviewOptions& preview = {});
 
@@ -301,7 +302,12 @@ const char* to_string(MergeOutcome outcome);
 struct MergeResult {
   MergeOutcome outcome = MergeOutcome::Added;
   std::vector<Conflict> conflicts;  // for MergeOutcome::Conflict (also appended to the map's list)
+  std::vector<std::string> warnings;  // an implausible but well-formed reading (e.g. a 0 cm or a 9.99 m size)
 };
+
+// Sizes (cm) beyond which an object landmark's size is implausible for an indoor object: merged (the
+// payload is what it is), with a warning naming the landmark.
+inline constexpr int kMaxPlausibleObjectSizeCm = 500;
 
 // The global semantic map: one entry per object landmark id, sorted by id. Merge policy (docs/maps.md):
 // the key is the id; a reading with the stored name and fields updates the entry (times seen, and the
@@ -312,7 +318,9 @@ class SemanticMap {
  public:
   static constexpr int kVersion = 1;
 
-  // `now` (s, Unix time) stands for the reading's stamp when it has none.
+  // `now` (s, Unix time) stands for the reading's stamp when it has none. Throws qrl::Error for a
+  // reading the payload parser would have refused (a struct built in code), a non-finite or non-rigid
+  // pose, or a bad covariance; an implausible size is merged with a warning.
   MergeResult merge(const ObjectReading& reading, double now, const MergeOptions& options = {});
 
   const std::vector<SemanticEntry>& objects() const { return objects_; }
@@ -327,6 +335,7 @@ class SemanticMap {
   static SemanticMap from_json(const nlohmann::json& json, const std::string& source = "semantic map");
 
  private:
+  MergeResult merge_checked(const ObjectReading& reading, double when, const MergeOptions& options);
   std::vector<SemanticEntry> objects_;
   std::vector<Conflict> conflicts_;
 };

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -176,6 +177,16 @@ GridResult build_grid(const payload::NavigationLandmark& room, const GridOptions
     throw Error("room size " + std::to_string(room.room_length_cm) + "x" +
                 std::to_string(room.room_width_cm) + " cm: both must be > 0");
   }
+  // The struct may come from code rather than the parser: hold it to every rule of the payload
+  // (points inside the room, value ranges, at most kMaxNavItems items, one placement).
+  if (const auto encoded = payload::encode(room); !encoded) {
+    std::string which;  // "item[4].values[3]" -> " (item d1)"
+    std::size_t index = 0;
+    if (std::sscanf(encoded.error.field.c_str(), "item[%zu]", &index) == 1 && index < room.items.size()) {
+      which = " (item " + item_name(room.items[index]) + ")";
+    }
+    throw Error("navigation landmark refused" + which + ": " + encoded.error.to_string());
+  }
   const double t = options.wall_thickness;
   GridResult out;
   const Rect room_rect{cm(room.room_length_cm, room.room_width_cm) / 2, Eigen::Vector2d::UnitX(),
@@ -237,7 +248,27 @@ GridResult build_grid(const payload::NavigationLandmark& room, const GridOptions
   }
 
   // Extent: the room and everything drawn, on a lattice aligned with the room's corner, plus the border.
-  Eigen::Vector2d lo = Eigen::Vector2d::Zero(), hi = cm(room.room_length_cm, room.room_width_cm);
+  // A landmark is untrusted: a door or an object reaching more than half a wall thickness beyond the
+  // room (a 99 m object in a 5 m room) is clipped there with a warning instead of growing the map.
+  const Eigen::Vector2d room_hi = cm(room.room_length_cm, room.room_width_cm);
+  const Eigen::Vector2d clip_lo = -Eigen::Vector2d::Constant(t / 2), clip_hi = room_hi + Eigen::Vector2d::Constant(t / 2);
+  for (auto* list : {&doors, &objects}) {
+    for (auto& [item, r] : *list) {
+      auto [a, b] = r.bounds();
+      if (!(a.array() < clip_lo.array() - kInsideTolerance).any() && !(b.array() > clip_hi.array() + kInsideTolerance).any()) {
+        continue;
+      }
+      out.warnings.push_back(std::string(list == &doors ? "door " : "object ") + item_name(*item) +
+                             " reaches beyond the room (" + metres(a.x()) + ".." + metres(b.x()) + " x " +
+                             metres(a.y()) + ".." + metres(b.y()) + " m): clipped at the room's edge");
+      const bool axis_aligned = std::abs(r.u.x()) < 1e-12 || std::abs(r.u.y()) < 1e-12;
+      if (!axis_aligned) continue;  // a door on a diagonal wall: the grid's edge clips it
+      a = a.cwiseMax(clip_lo);
+      b = b.cwiseMin(clip_hi);
+      r = Rect{(a + b) / 2, Eigen::Vector2d::UnitX(), std::max(0.0, (b - a).x() / 2), std::max(0.0, (b - a).y() / 2)};
+    }
+  }
+  Eigen::Vector2d lo = Eigen::Vector2d::Zero(), hi = room_hi;
   for (const auto* list : {&walls, &doors, &objects}) {
     for (const auto& [item, r] : *list) {
       auto [a, b] = r.bounds();
@@ -425,9 +456,11 @@ MapFiles write_map(const OccupancyGrid& grid, const std::filesystem::path& stem,
                    const PreviewOptions& preview) {
   const MapFiles files = map_files(stem);
   const std::vector<std::uint8_t> png = render_preview_png(grid, preview);
-  write_file_atomic(files.pgm, to_pgm(grid));
-  write_file_atomic(files.png, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
-  write_file_atomic(files.yaml, to_map_yaml(grid, files.pgm.filename().string()));
+  // One update: a crash while writing leaves the old YAML, PGM and PNG together, never a new image
+  // under an old YAML (whose resolution and origin would then be wrong).
+  write_files_atomic({{files.pgm, to_pgm(grid)},
+                      {files.png, std::string(png.begin(), png.end())},
+                      {files.yaml, to_map_yaml(grid, files.pgm.filename().string())}});
   return files;
 }
 

@@ -1,6 +1,7 @@
 // The global semantic map: merge policy, approach poses and the strict JSON file.
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <climits>
 #include <cmath>
@@ -153,6 +154,35 @@ MergeResult SemanticMap::merge(const ObjectReading& r, double now, const MergeOp
   if (r.stamp && !std::isfinite(*r.stamp)) throw Error("reading " + r.source + ": stamp is not finite");
   const double when = r.stamp.value_or(now);
   const payload::ObjectLandmark& o = r.object;
+  // The reading may come from code, not the parser: hold it to the payload's rules.
+  if (const auto encoded = payload::encode(o); !encoded) {
+    throw Error("reading " + r.source + ": object landmark refused: " + encoded.error.to_string());
+  }
+  if (r.map_T_landmark) {
+    const Eigen::Matrix3d R = r.map_T_landmark->linear();
+    if (!r.map_T_landmark->matrix().allFinite() || !(R.transpose() * R).isIdentity(1e-6) || !(R.determinant() > 0)) {
+      throw Error("reading " + r.source + ": map_T_landmark is not a finite rigid transform");
+    }
+  }
+  std::vector<std::string> warnings;
+  const std::array<int, 3> size{o.length_cm, o.width_cm, o.height_cm};
+  const std::string what = "reading " + r.source + ": object " + std::to_string(o.id) + " '" + o.name + "' size " +
+                           std::to_string(o.length_cm) + "x" + std::to_string(o.width_cm) + "x" +
+                           std::to_string(o.height_cm) + " cm";
+  if (std::find(size.begin(), size.end(), 0) != size.end()) {
+    warnings.push_back(what + " has a zero dimension: the size is unknown, not a point obstacle");
+  }
+  if (*std::max_element(size.begin(), size.end()) > kMaxPlausibleObjectSizeCm) {
+    warnings.push_back(what + " exceeds " + std::to_string(kMaxPlausibleObjectSizeCm / 100) +
+                       " m: implausible for an indoor object, check the landmark");
+  }
+  MergeResult result = merge_checked(r, when, options);
+  result.warnings = std::move(warnings);
+  return result;
+}
+
+MergeResult SemanticMap::merge_checked(const ObjectReading& r, double when, const MergeOptions& options) {
+  const payload::ObjectLandmark& o = r.object;
 
   auto it = std::lower_bound(objects_.begin(), objects_.end(), o.id,
                              [](const SemanticEntry& e, int v) { return e.object.id < v; });
@@ -170,12 +200,12 @@ MergeResult SemanticMap::merge(const ObjectReading& r, double now, const MergeOp
     e.first_seen = e.last_seen = when;
     if (r.stamp) e.stamps.push_back(*r.stamp);
     objects_.insert(it, std::move(e));
-    return {MergeOutcome::Added, {}};
+    return {MergeOutcome::Added, {}, {}};
   }
   SemanticEntry& e = *it;
 
   // Fields: any difference is a conflict; the stored entry stays as it is.
-  MergeResult result{MergeOutcome::Conflict, {}};
+  MergeResult result{MergeOutcome::Conflict, {}, {}};
   const auto conflict = [&](const char* field, std::string stored, std::string read, std::string message) {
     result.conflicts.push_back({e.object.id, e.object.name, field, std::move(stored), std::move(read),
                                 r.stamp, r.source, std::move(message)});
@@ -204,7 +234,7 @@ MergeResult SemanticMap::merge(const ObjectReading& r, double now, const MergeOp
         who + ": read attributes '" + join(o.attributes) + "', stored '" + join(e.object.attributes) + "'");
   }
   const bool duplicate = r.stamp && std::binary_search(e.stamps.begin(), e.stamps.end(), *r.stamp);
-  if (result.conflicts.empty() && duplicate) return {MergeOutcome::Duplicate, {}};
+  if (result.conflicts.empty() && duplicate) return {MergeOutcome::Duplicate, {}, {}};
 
   Vector6d innovation = Vector6d::Zero();
   if (result.conflicts.empty() && r.map_T_landmark && e.map_T_landmark) {
@@ -258,7 +288,7 @@ MergeResult SemanticMap::merge(const ObjectReading& r, double now, const MergeOp
     e.approach = approach_pose(*e.map_T_landmark, options.approach_distance, options.max_approach_tilt);
     e.approach_distance = options.approach_distance;
   }
-  return {MergeOutcome::Updated, {}};
+  return {MergeOutcome::Updated, {}, {}};
 }
 
 // ---------------------------------------------------------------- JSON

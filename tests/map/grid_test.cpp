@@ -140,9 +140,11 @@ TEST(Grid, NorthSouthDoorNeedsAWallParallelToY) {
   // opening, so it is cut at its centre and reported.
   room.items = {{'w', 1, {0, 0, 400, 0}}, {'d', 1, {200, 0, 90, 0}}};
   const GridResult r = build_grid(room);
-  ASSERT_EQ(r.warnings.size(), 1u);
+  ASSERT_EQ(r.warnings.size(), 2u);
   EXPECT_NE(r.warnings[0].find("d1"), std::string::npos);
   EXPECT_NE(r.warnings[0].find("north-south"), std::string::npos);
+  // Its cut reaches 0.45 m south of the room: clipped at half a wall beyond it (docs/reliability.md).
+  EXPECT_NE(r.warnings[1].find("door d1 reaches beyond the room"), std::string::npos);
   // The cut spans y in [-0.45, 0.45] and x in [1.95, 2.05]: the wall stays closed beside it.
   EXPECT_EQ(cell_at(r.grid, 2.02, 0.02), Cell::Door);
   EXPECT_EQ(cell_at(r.grid, 2.07, 0.02), Cell::Wall);
