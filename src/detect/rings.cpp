@@ -110,6 +110,9 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   cv::Mat level;
   cv::GaussianBlur(gray, level, cv::Size(3, 3), 0.8);
   for (int L = 0;; ++L) {
+    // The smallest block adaptiveThreshold takes is 3 px; a level (or image) narrower than 4 px holds
+    // no ring anyway. (Found by fuzz_detect_raw: a 1 x 225 image threw from OpenCV.)
+    if (std::min(level.cols, level.rows) < 4) break;
     const double f = std::ldexp(1.0, L);
     const double rmin = (L == 0) ? options.min_ring_radius_px : kLevelMinRadius;
     const bool top = std::min(level.cols, level.rows) / 2 < 2 * kLevelMaxRadius + 4;

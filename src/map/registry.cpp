@@ -4,6 +4,7 @@
 #include <climits>
 #include <cmath>
 #include <set>
+#include <string_view>
 
 #include "detail.hpp"
 #include "qrlandmark/map.hpp"
@@ -11,6 +12,40 @@
 namespace qrl::map {
 
 namespace {
+
+// Offset of the first byte that does not belong to a well-formed UTF-8 sequence (no overlong forms,
+// no surrogates, at most U+10FFFF); npos when the whole string is valid.
+std::size_t invalid_utf8_at(std::string_view s) {
+  std::size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    int n = 0;
+    unsigned lo = 0x80, hi = 0xBF;  // allowed range of the second byte
+    if (c < 0x80) {
+      ++i;
+      continue;
+    } else if (c >= 0xC2 && c <= 0xDF) {
+      n = 1;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      n = 2;
+      if (c == 0xE0) lo = 0xA0;
+      if (c == 0xED) hi = 0x9F;
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      n = 3;
+      if (c == 0xF0) lo = 0x90;
+      if (c == 0xF4) hi = 0x8F;
+    } else {
+      return i;
+    }
+    if (i + n >= s.size()) return i;  // truncated sequence
+    for (int k = 1; k <= n; ++k) {
+      const auto b = static_cast<unsigned char>(s[i + k]);
+      if (b < (k == 1 ? lo : 0x80) || b > (k == 1 ? hi : 0xBF)) return i;
+    }
+    i += n + 1;
+  }
+  return std::string_view::npos;
+}
 
 constexpr double kQuaternionNormTolerance = 1e-3;  // hand-written quaternions are rounded
 
@@ -77,6 +112,11 @@ class YamlChecker {
   }
   std::string string(const YAML::Node& n, const std::string& path) const {
     if (!n.IsScalar()) fail(n, path, "expected a string, got " + kind(n));
+    // YAML is UTF-8; yaml-cpp passes other bytes through, and writing them back (escaped as code
+    // points) would change the string. (Found by fuzz_registry.)
+    if (const std::size_t bad = invalid_utf8_at(n.Scalar()); bad != std::string::npos) {
+      fail(n, path, "not valid UTF-8 (byte " + std::to_string(bad) + " of the string)");
+    }
     return n.Scalar();
   }
   std::vector<double> numbers(const YAML::Node& n, const std::string& path, std::size_t size) const {

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
@@ -54,6 +56,20 @@ TEST(Detect, CornersLabelledAtEveryRoll) {
     ASSERT_EQ(d.landmarks.size(), 1u) << roll;
     ASSERT_NE(d.landmarks[0].stage, qrl::detect::Stage::Rings) << roll;
     EXPECT_LT(max_corner_error(d.landmarks[0], r.truth[0]), 0.15) << "roll " << roll;
+  }
+}
+
+// Found by fuzz_detect_raw: a 1 x 225 image made cv::adaptiveThreshold throw (block size -1). Any
+// valid image, however small, gives a result (nothing found), not an exception.
+TEST(Detect, TinyImagesFindNothingAndDoNotThrow) {
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{1, 1}, {1, 225}, {225, 1}, {2, 640}, {3, 3}, {4, 4}, {5, 7}, {9, 2}}) {
+    for (const int type : {CV_8UC1, CV_8UC3}) {
+      const cv::Mat img(h, w, type, cv::Scalar::all(128));
+      const auto cam = qrl::camera::paper_camera().scaled(w, h);
+      qrl::detect::Detections d;
+      EXPECT_NO_THROW(d = qrl::detect::detect(img, cam)) << w << "x" << h;
+      EXPECT_TRUE(d.landmarks.empty()) << w << "x" << h;
+    }
   }
 }
 

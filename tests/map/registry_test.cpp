@@ -127,6 +127,25 @@ landmarks:
   }
 }
 
+// Found by fuzz_registry: a name of bytes that are not UTF-8 was accepted, then written back escaped
+// as code points and read back as other bytes. Refused now; real UTF-8 names round-trip exactly.
+TEST(Registry, NamesMustBeUtf8) {
+  const std::string head = "version: 1\nlandmarks:\n  - id: 3\n    kind: object\n    name: ";
+  const std::string tail = "\n    map_T_landmark: {xyz: [0, 0, 0], quat: [0, 0, 0, 1]}\n";
+  for (const std::string bad : {"\xb2\xb2\xb2~", "ab\xc3", "\xc0\xaf", "\xed\xa0\x80", "\xf5\x80\x80\x80"}) {
+    try {
+      parse_registry(head + bad + tail, "reg.yaml");
+      ADD_FAILURE() << "accepted a name that is not UTF-8";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("landmarks[0].name: not valid UTF-8"), std::string::npos) << e.what();
+    }
+  }
+  const Registry r = parse_registry(head + "\"K\xc3\xbc" "che \xe2\x98\x95 \xf0\x9f\x8f\xa0\"" + tail, "reg.yaml");
+  ASSERT_EQ(r.landmarks.size(), 1u);
+  EXPECT_EQ(r.landmarks[0].name, "K\xc3\xbc" "che \xe2\x98\x95 \xf0\x9f\x8f\xa0");
+  EXPECT_EQ(parse_registry(to_yaml(r), "again").landmarks[0].name, r.landmarks[0].name);
+}
+
 TEST(Registry, ErrorsNameLineAndField) {
   const std::string head = "version: 1\nlandmarks:\n";
   const std::string good_pose = "    map_T_landmark: {xyz: [0, 0, 1], quat: [0, 0, 0, 1]}\n";
