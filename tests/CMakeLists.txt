@@ -1,5 +1,5 @@
 include(GoogleTest)
-qrl_test(common   DEPS qrl_common)
+qrl_test(common   DEPS qrl_common qrl_map qrl_calib qrl_camera)
 qrl_test(payload  DEPS qrl_payload)
 qrl_test(marker   DEPS qrl_marker ZXing::ZXing)
 qrl_test(camera   DEPS qrl_camera opencv_calib3d)
@@ -10,3 +10,4 @@ qrl_test(calib    DEPS qrl_calib qrl_imaging yaml-cpp opencv_imgcodecs opencv_im
 qrl_test(map      DEPS qrl_map)
 qrl_test(detect   DEPS qrl_detect qrl_imaging)
 qrl_test(cli      DEPS qrlandmark ZXing::ZXing nlohmann_json::nlohmann_json)
+qrl_test(soak     DEPS qrl_detect qrl_imaging LABELS no_sanitize)
