@@ -8,6 +8,8 @@ qrl_stage(imaging  DEPS qrl_marker qrl_camera opencv_imgproc opencv_imgcodecs)
 qrl_stage(detect   DEPS qrl_marker qrl_camera qrl_pose qrl_payload ZXing::ZXing opencv_imgproc)
 qrl_stage(robot    DEPS Eigen3::Eigen qrl_common)
 qrl_stage(calib    DEPS qrl_camera qrl_pose qrl_robot yaml-cpp opencv_calib3d opencv_imgproc opencv_imgcodecs)
+qrl_stage(servo    DEPS qrl_robot qrl_camera qrl_marker qrl_pose)
+qrl_stage(sim      DEPS qrl_servo qrl_imaging qrl_detect)
 qrl_stage(map      DEPS qrl_payload nlohmann_json::nlohmann_json yaml-cpp opencv_core opencv_imgproc opencv_imgcodecs)
 
 get_property(stages GLOBAL PROPERTY QRL_STAGES)
