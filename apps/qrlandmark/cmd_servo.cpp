@@ -1,0 +1,298 @@
+// `qrlandmark servo simulate` and `qrlandmark eval servo` (docs/servo.md).
+//
+// servo simulate: one closed-loop run; writes DIR/steps.csv (every frame), DIR/summary.json and the
+// plots (gnuplot, PNG and SVG): controls.*, camera_path_3d.*, image_corners.*, top_down.*.
+// eval servo: Monte Carlo over random starts, eye-gaze law against the IBVS baseline, with the same
+// starts; writes runs.csv and summary.md.
+// Exit codes: 0 done; 1 runtime failure (gnuplot missing or failing, a failed write); 2 usage error.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cli.hpp"
+#include "qrlandmark/common.hpp"
+#include "qrlandmark/sim.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using qrl::UsageError;
+namespace sim = qrl::sim;
+
+const char* kDefaultPayload =
+    "Ob_Mark:001fridge  060*070*180cup     ,bottle  ,milk    kitchen cold    ,white   ,tall    000";
+
+std::string csv_steps(const sim::Result& r) {
+  std::ostringstream s;
+  s.precision(7);
+  s << "t,phase,x,y,yaw,est_x,est_y,est_yaw,detected,cmd_v,cmd_omega,v,omega,cam_x,cam_y,cam_z";
+  for (int i = 1; i <= 4; ++i) s << ",u" << i << ",v" << i;
+  s << ",corner_outside\n";
+  for (const sim::Step& st : r.steps) {
+    s << st.t << ',' << st.phase << ',' << st.world_T_robot.x << ',' << st.world_T_robot.y << ','
+      << st.world_T_robot.yaw << ',' << st.estimate.x << ',' << st.estimate.y << ',' << st.estimate.yaw << ','
+      << (st.detected ? 1 : 0) << ',' << st.command.v << ',' << st.command.omega << ',' << st.applied.v << ','
+      << st.applied.omega << ',' << st.camera_world.x() << ',' << st.camera_world.y() << ','
+      << st.camera_world.z();
+    for (const auto& c : st.corners_px) s << ',' << c.x() << ',' << c.y();
+    s << ',' << (st.corner_outside ? 1 : 0) << '\n';
+  }
+  return s.str();
+}
+
+void run_gnuplot(const fs::path& dir, const std::string& script) {
+  const fs::path script_path = dir / "plots.gp";
+  qrl::write_file_atomic(script_path, script);
+  const std::string cmd = "cd '" + dir.string() + "' && gnuplot plots.gp 2> gnuplot.log";
+  if (std::system(cmd.c_str()) != 0)
+    throw qrl::Error("gnuplot failed (is gnuplot installed?); see " + (dir / "gnuplot.log").string());
+}
+
+// The plots of one run from steps.csv (the paper's figures 7-9, plus a top-down path).
+std::string plot_script(const sim::Result& r, const sim::Scene& scene, std::size_t target,
+                        const qrl::servo::Setup& setup) {
+  std::ostringstream g;
+  g.precision(6);
+  const auto& lm = scene.landmarks[target].world_T_floor;
+  const double h = setup.landmark_height, s = setup.geometry.side() / 2;
+  // The landmark's square in the world: its face spans y_L in [-s, s], z in [h - s, h + s].
+  auto corner = [&](double yl, double z) {
+    const double c = std::cos(lm.yaw), sn = std::sin(lm.yaw);
+    std::ostringstream o;
+    o << lm.x - sn * yl << ',' << lm.y + c * yl << ',' << z;
+    return o.str();
+  };
+  g << "set datafile separator ','\n";
+  g << "$landmark << EOD\n"
+    << corner(-s, h - s) << "\n" << corner(s, h - s) << "\n" << corner(s, h + s) << "\n" << corner(-s, h + s) << "\n"
+    << corner(-s, h - s) << "\nEOD\n";
+  g << "$desired << EOD\n";
+  for (const auto& c : r.desired_corners_px) g << c.x() << ',' << c.y() << "\n";
+  g << "EOD\n";
+  const std::string terms[2][2] = {{"pngcairo size 900,600", ".png"}, {"svg size 900,600", ".svg"}};
+  for (const auto& term : terms) {
+    g << "set terminal " << term[0] << "\n";
+    g << "set output 'controls" << term[1] << "'\nset title 'Control inputs'\nset xlabel 't (s)'\n"
+      << "set ylabel 'v (m/s)'\nset y2label 'omega (rad/s)'\nset y2tics\nset grid\n"
+      << "plot 'steps.csv' skip 1 using 1:12 with lines lw 2 title 'v', '' skip 1 using 1:13 axes x1y2 with lines lw 2 "
+         "title 'omega'\nunset y2tics\nunset y2label\n";
+    g << "set output 'camera_path_3d" << term[1] << "'\nset title 'Camera path (3-D)'\nset xlabel 'x (m)'\n"
+      << "set ylabel 'y (m)'\nset zlabel 'z (m)'\nset view 60,30\n"
+      << "splot 'steps.csv' skip 1 using 14:15:16 with lines lw 2 title 'camera', "
+      << "$landmark using 1:2:3 with lines lw 3 lc rgb 'black' title 'landmark', "
+      << "'steps.csv' every ::1::1 using 14:15:16 with points pt 7 ps 1.5 title 'initial'\n";
+    g << "set output 'image_corners" << term[1] << "'\nset title 'Image paths of the 4 corners'\n"
+      << "set xlabel 'u (px)'\nset ylabel 'v (px)'\nset xrange [-0.5:" << setup.camera.width - 0.5 << "]\n"
+      << "set yrange [" << setup.camera.height - 0.5 << ":-0.5]\nset size ratio -1\n"
+      << "plot 'steps.csv' skip 1 using 17:18 with lines title 'P1', '' skip 1 using 19:20 with lines title 'P2', "
+      << "'' skip 1 using 21:22 with lines title 'P3', '' skip 1 using 23:24 with lines title 'P4', "
+      << "$desired using 1:2 with points pt 2 ps 3 lw 2 lc rgb 'red' title 'desired'\n"
+      << "set autoscale\nset size noratio\n";
+    g << "set output 'top_down" << term[1] << "'\nset title 'Top-down path'\nset xlabel 'x (m)'\n"
+      << "set ylabel 'y (m)'\nset size ratio -1\n"
+      << "plot 'steps.csv' skip 1 using 3:4 with lines lw 2 title 'robot', '' skip 1 using 14:15 with lines title "
+         "'camera', $landmark using 1:2 with lines lw 4 lc rgb 'black' title 'landmark', "
+      << "'-' using 1:2 with points pt 2 ps 2 lw 2 title 'goal'\n"
+      << r.goal_world.x << ',' << r.goal_world.y << "\ne\nset size noratio\n";
+  }
+  return g.str();
+}
+
+nlohmann::json summary(const sim::Result& r) {
+  return {{"status", sim::to_string(r.status)},
+          {"decoded_payload", r.decoded_payload},
+          {"final_position_error_m", r.final_position_error_m},
+          {"final_heading_error_deg", r.final_heading_error_deg},
+          {"path_length_m", r.path_length_m},
+          {"straight_line_m", r.straight_line_m},
+          {"frames", r.frames},
+          {"frames_corner_outside", r.frames_corner_outside},
+          {"sim_time_s", r.sim_time_s},
+          {"wall_time_s", r.wall_time_s}};
+}
+
+struct SimFlags {
+  std::vector<double> start;
+  double landmark_yaw = 0;
+  std::string controller = "eye-gaze";
+  std::string payload = kDefaultPayload;
+  std::uint64_t seed = 1;
+  std::string output;
+};
+
+sim::Controller parse_controller(const std::string& c) {
+  if (c == "eye-gaze") return sim::Controller::EyeGaze;
+  if (c == "ibvs") return sim::Controller::Ibvs;
+  throw UsageError("--controller '" + c + "': expected eye-gaze or ibvs");
+}
+
+void simulate(const SimFlags& f) {
+  if (f.start.size() != 3) throw UsageError("--start: expected X,Y,YAW_DEG");
+  for (double v : f.start)
+    if (!std::isfinite(v)) throw UsageError("--start: values must be finite");
+  if (!std::isfinite(f.landmark_yaw) || std::abs(f.landmark_yaw) >= 90)
+    throw UsageError("--landmark-yaw: must be in (-90, 90) degrees");
+  sim::Options opt;
+  opt.controller = parse_controller(f.controller);
+  opt.seed = f.seed;
+  // The landmark at the origin, turned by --landmark-yaw about its vertical axis.
+  const sim::Scene scene{{{f.payload, {0, 0, qrl::deg2rad(f.landmark_yaw)}}}};
+  const qrl::robot::Pose2 start{f.start[0], f.start[1], qrl::deg2rad(f.start[2])};
+  const fs::path dir = f.output;
+  fs::create_directories(dir);
+  const sim::Result r = sim::approach(scene, 0, start, opt);
+  qrl::write_file_atomic(dir / "steps.csv", csv_steps(r));
+  run_gnuplot(dir, plot_script(r, scene, 0, opt.setup));
+  qrl::write_file_atomic(dir / "summary.json", summary(r).dump(2) + "\n");
+  std::cerr << "qrlandmark: " << sim::to_string(r.status) << " after " << r.sim_time_s << " s (" << r.wall_time_s
+            << " s wall); wrote " << dir.string() << "\n";
+}
+
+// ------------------------------------------------------------------------ eval servo
+
+struct EvalFlags {
+  int starts = 500;
+  std::uint64_t seed = 1;
+  std::string output;
+};
+
+struct Row {
+  int id = 0;
+  double distance = 0, landmark_yaw_deg = 0, heading_offset_deg = 0;
+  sim::Result r;
+};
+
+double median(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5))];
+}
+
+void eval_servo(const EvalFlags& f) {
+  if (f.starts < 1) throw UsageError("--starts must be >= 1");
+  const fs::path dir = f.output;
+  fs::create_directories(dir);
+  std::mt19937_64 rng(f.seed);
+  std::uniform_real_distribution<double> U(0, 1);
+  std::ostringstream csv;
+  csv.precision(6);
+  csv << "id,controller,distance_m,landmark_yaw_deg,heading_offset_deg,status,decoded,final_position_error_m,"
+         "final_heading_error_deg,path_length_m,straight_line_m,path_ratio,time_to_decode_s,frames,"
+         "frames_corner_outside,recoveries,sim_time_s,wall_time_s\n";
+  std::vector<Row> rows[2];
+  const qrl::servo::Setup setup;
+  const qrl::servo::FovOptions fov;
+  for (int i = 0; i < f.starts; ++i) {
+    // The start: 1-5 m from the landmark, which is turned by -60..60 deg from the line of sight; the
+    // heading within 80% of the bearing bound, so the landmark starts in view.
+    const double d = 1 + 4 * U(rng), yaw = -60 + 120 * U(rng), frac = -0.8 + 1.6 * U(rng);
+    const qrl::robot::Pose2 s0{d, 0, qrl::kPi};
+    const double bound = qrl::servo::bearing_bound(setup, fov, qrl::servo::landmark_bearing(setup, s0).range);
+    const qrl::robot::Pose2 start{d, 0, qrl::robot::wrap_angle(qrl::kPi + frac * bound)};
+    const sim::Scene scene{{{kDefaultPayload, {0, 0, qrl::deg2rad(yaw)}}}};
+    for (int c = 0; c < 2; ++c) {
+      sim::Options opt;
+      opt.controller = c == 0 ? sim::Controller::EyeGaze : sim::Controller::Ibvs;
+      opt.seed = f.seed * 100003 + i;
+      opt.keep_steps = false;
+      Row row{i, d, yaw, qrl::rad2deg(frac * bound), sim::approach(scene, 0, start, opt)};
+      const sim::Result& r = row.r;
+      const bool ok = r.status == sim::Status::Reached && r.decoded_payload == kDefaultPayload;
+      csv << i << ',' << sim::to_string(opt.controller) << ',' << d << ',' << yaw << ',' << row.heading_offset_deg
+          << ',' << sim::to_string(r.status) << ',' << (ok ? 1 : 0) << ',' << r.final_position_error_m << ','
+          << r.final_heading_error_deg << ',' << r.path_length_m << ',' << r.straight_line_m << ','
+          << r.path_length_m / std::max(1e-9, r.straight_line_m) << ',' << r.time_to_decode_s << ',' << r.frames
+          << ',' << r.frames_corner_outside << ',' << r.recoveries << ',' << r.sim_time_s << ',' << r.wall_time_s
+          << '\n';
+      rows[c].push_back(std::move(row));
+    }
+    if ((i + 1) % 10 == 0) std::cerr << "eval servo: " << i + 1 << "/" << f.starts << " starts\n";
+  }
+  qrl::write_file_atomic(dir / "runs.csv", csv.str());
+
+  std::ostringstream md;
+  md.precision(3);
+  md << "| controller | starts | decoded | pos. error median / p95 / max (m) | heading error median / p95 / max "
+        "(deg) | path ratio median / p95 | time to decode median (s) | frames with a corner outside (total, runs) "
+        "| wall per run median (s) |\n|---|---|---|---|---|---|---|---|---|\n";
+  for (int c = 0; c < 2; ++c) {
+    std::vector<double> pe, he, ratio, ttd, wall;
+    int decoded = 0, outside = 0, outside_runs = 0;
+    for (const Row& row : rows[c]) {
+      const sim::Result& r = row.r;
+      const bool ok = r.status == sim::Status::Reached && r.decoded_payload == kDefaultPayload;
+      decoded += ok;
+      outside += r.frames_corner_outside;
+      outside_runs += r.frames_corner_outside > 0;
+      wall.push_back(r.wall_time_s);
+      if (r.straight_line_m > 0) ratio.push_back(r.path_length_m / r.straight_line_m);
+      if (ok) {
+        pe.push_back(r.final_position_error_m);
+        he.push_back(r.final_heading_error_deg);
+        ttd.push_back(r.time_to_decode_s);
+      }
+    }
+    const double n = static_cast<double>(rows[c].size());
+    md << "| " << (c == 0 ? "eye-gaze + look-and-move (ours)" : "IBVS, 4 corners, L at the desired pose") << " | "
+       << rows[c].size() << " | " << decoded << " (" << 100.0 * decoded / n << "%) | " << median(pe) << " / "
+       << percentile(pe, 0.95) << " / " << (pe.empty() ? NAN : *std::max_element(pe.begin(), pe.end())) << " | "
+       << median(he) << " / " << percentile(he, 0.95) << " / "
+       << (he.empty() ? NAN : *std::max_element(he.begin(), he.end())) << " | " << median(ratio) << " / "
+       << percentile(ratio, 0.95) << " | " << median(ttd) << " | " << outside << ", " << outside_runs << " | "
+       << median(wall) << " |\n";
+  }
+  md << "\nErrors over the decoded runs, of the true final pose against the desired pose; path ratio = path length / "
+        "straight-line distance from the start to the desired pose.\n";
+  qrl::write_file_atomic(dir / "summary.md", md.str());
+  std::cout << md.str();
+}
+
+const qrl::cli::Registrar registrar(75, [](CLI::App& root) {
+  {
+    auto f = std::make_shared<SimFlags>();
+    CLI::App& servo = qrl::cli::group(root, "servo", "Visual servoing: closed-loop simulation");
+    CLI::App* cmd = servo.add_subcommand("simulate", "One closed-loop approach with rendering and detection");
+    cmd->add_option("--start", f->start,
+                    "X,Y,YAW_DEG: the robot's start in the landmark's floor frame (origin under the landmark, x out "
+                    "of its face, y to its left, z up; metres, degrees)")
+        ->delimiter(',')
+        ->required();
+    cmd->add_option("--landmark-yaw", f->landmark_yaw,
+                    "Turn the landmark about its vertical axis by this many degrees (the start stays in the "
+                    "unturned frame)")
+        ->capture_default_str();
+    cmd->add_option("--controller", f->controller, "eye-gaze (ours) or ibvs (the baseline)")->capture_default_str();
+    cmd->add_option("--payload", f->payload, "The landmark's payload text");
+    cmd->add_option("--seed", f->seed, "Seed of the odometry and image noise")->capture_default_str();
+    cmd->add_option("-o,--output", f->output, "Output folder")->required();
+    cmd->callback([f] { simulate(*f); });
+  }
+  {
+    auto f = std::make_shared<EvalFlags>();
+    CLI::App& eval = qrl::cli::group(root, "eval", "Evaluations writing CSV");
+    CLI::App* cmd = eval.add_subcommand("servo", "Monte Carlo of the approach: eye-gaze law against IBVS");
+    cmd->add_option("--starts", f->starts, "Number of random starts (each run with both controllers)")
+        ->capture_default_str();
+    cmd->add_option("--seed", f->seed, "Seed of the starts and the noise")->capture_default_str();
+    cmd->add_option("-o,--output", f->output, "Output folder (runs.csv, summary.md)")->required();
+    cmd->callback([f] { eval_servo(*f); });
+  }
+});
+
+}  // namespace
