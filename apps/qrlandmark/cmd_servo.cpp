@@ -37,7 +37,7 @@ std::string csv_steps(const sim::Result& r) {
   s.precision(7);
   s << "t,phase,x,y,yaw,est_x,est_y,est_yaw,detected,cmd_v,cmd_omega,v,omega,cam_x,cam_y,cam_z";
   for (int i = 1; i <= 4; ++i) s << ",u" << i << ",v" << i;
-  s << ",corner_outside\n";
+  s << ",corner_outside,phi_sigma\n";
   for (const sim::Step& st : r.steps) {
     s << st.t << ',' << st.phase << ',' << st.world_T_robot.x << ',' << st.world_T_robot.y << ','
       << st.world_T_robot.yaw << ',' << st.estimate.x << ',' << st.estimate.y << ',' << st.estimate.yaw << ','
@@ -45,7 +45,7 @@ std::string csv_steps(const sim::Result& r) {
       << st.applied.omega << ',' << st.camera_world.x() << ',' << st.camera_world.y() << ','
       << st.camera_world.z();
     for (const auto& c : st.corners_px) s << ',' << c.x() << ',' << c.y();
-    s << ',' << (st.corner_outside ? 1 : 0) << '\n';
+    s << ',' << (st.corner_outside ? 1 : 0) << ',' << st.phi_sigma << '\n';
   }
   return s.str();
 }
@@ -53,9 +53,14 @@ std::string csv_steps(const sim::Result& r) {
 void run_gnuplot(const fs::path& dir, const std::string& script) {
   const fs::path script_path = dir / "plots.gp";
   qrl::write_file_atomic(script_path, script);
-  const std::string cmd = "cd '" + dir.string() + "' && gnuplot plots.gp 2> gnuplot.log";
-  if (std::system(cmd.c_str()) != 0)
-    throw qrl::Error("gnuplot failed (is gnuplot installed?); see " + (dir / "gnuplot.log").string());
+  // String streams rather than `"literal" + std::string` (GCC 12's false -Wrestrict, bug 105329).
+  std::ostringstream cmd;
+  cmd << "cd '" << dir.string() << "' && gnuplot plots.gp 2> gnuplot.log";
+  if (std::system(cmd.str().c_str()) != 0) {
+    std::ostringstream why;
+    why << "gnuplot failed (is gnuplot installed?); see " << (dir / "gnuplot.log").string();
+    throw qrl::Error(why.str());
+  }
 }
 
 // The plots of one run from steps.csv (the paper's figures 7-9, plus a top-down path).
@@ -133,7 +138,9 @@ struct SimFlags {
 sim::Controller parse_controller(const std::string& c) {
   if (c == "eye-gaze") return sim::Controller::EyeGaze;
   if (c == "ibvs") return sim::Controller::Ibvs;
-  throw UsageError("--controller '" + c + "': expected eye-gaze or ibvs");
+  std::ostringstream why;
+  why << "--controller '" << c << "': expected eye-gaze or ibvs";
+  throw UsageError(why.str());
 }
 
 void simulate(const SimFlags& f) {

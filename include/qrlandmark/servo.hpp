@@ -99,7 +99,7 @@ struct Polar {
 };
 
 struct Gains {
-  double k_r = 0.8;          // 1/s: v = k_r rho cos(b)
+  double k_r = 1.2;          // 1/s: v = k_r rho cos(b)
   double k_phi = 15.0;       // rad of bearing per rad of view-angle error
   double k_b = 3.0;          // 1/s: b - b_ref decays as exp(-k_b t)
   double tracking_margin = 0.026;  // rad (1.5 deg) between b_ref's saturation and the bound B(r)
@@ -124,6 +124,11 @@ struct ApproachOptions {
   FovOptions fov;
   robot::DiffDriveParams drive;  // speed, turn-rate, acceleration and wheel-speed limits
   double stop_distance = 0.002;  // m: below |rho| only the heading is regulated (b -> 0, v = 0)
+  // Speed profile |v| = max(min_speed, min(k_r |rho|, sqrt(2 brake_fraction max_accel |rho|))) cos b:
+  // the braking curve keeps the command within reach of the deceleration limit (no overshoot), the
+  // floor makes the range close in finite time.
+  double brake_fraction = 0.6;
+  double min_speed = 0.02;       // m/s
   double heading_gain = 2.0;     // 1/s, that final in-place turn
   std::string validate() const;
 };
@@ -138,13 +143,16 @@ struct ApproachCommand {
   double lyapunov = 0.0;       // V = (rho^2 + (b - b_ref)^2) / 2
 };
 
+// phi_sigma: the standard deviation of the view angle's estimate (rad); b_ref acts on the view-angle
+// error shrunk by 2 phi_sigma (a dead band: far, head-on poses are uncertain in rotation).
 Polar polar_state(const Setup& setup, const robot::Pose2& L_T_robot, const robot::Pose2& L_T_goal,
-                  const Gains& gains, const FovOptions& fov);
+                  const Gains& gains, const FovOptions& fov, double phi_sigma = 0.0);
 
 // One control step. L_T_robot: the robot's pose (from the detection), L_T_goal: the desired pose,
 // current: the twist the robot moves with now (for the acceleration limits), dt: the control period.
 ApproachCommand approach_law(const Setup& setup, const robot::Pose2& L_T_robot, const robot::Pose2& L_T_goal,
-                             const robot::Twist2& current, double dt, const ApproachOptions& options = {});
+                             const robot::Twist2& current, double dt, const ApproachOptions& options = {},
+                             double phi_sigma = 0.0);
 
 
 // ============================================================================ the IBVS baseline

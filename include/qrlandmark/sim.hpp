@@ -54,12 +54,22 @@ struct Options {
   robot::OdometryNoise odometry{0.002, -0.002, 0.005, 0.01, 1e-5, 1e-5};  // scale, track, slip, variance
   imaging::RenderOptions render = default_render();
   double exposure_s = 0.01;         // s: motion blur from the camera's velocity over the exposure
+  // true: the renderer's exact blur (render.motion_samples instants averaged; costly near the
+  // landmark); false: a linear blur along the image motion of the nearest landmark's centre over the
+  // exposure (first order in the camera's twist, from the point's interaction matrix; the zoom part of
+  // forward motion, < 0.3 px at the reading pose, is left out). docs/servo.md.
+  bool exact_motion_blur = false;
+  // The pose estimate fuses each detection with the odometry's prediction by a scalar Kalman filter
+  // on the view angle's variance: P <- P + q (q = fusion_sigma^2 per frame, the odometry's drift),
+  // weight w = P / (P + var) for the detection, var = its rotation variance about the camera's
+  // vertical axis (pose covariance), P <- (1 - w) P. sqrt(P) is the law's phi_sigma (dead band).
+  double fusion_sigma = 0.002;      // rad per frame
   double max_time_s = 40.0;         // s of simulated time: timeout
   double lost_after_s = 1.0;        // s without a detection while approaching: lost
   double settle_speed = 0.005;      // m/s and rad/s below which the robot is at rest
   int look_frames = 5;              // still frames averaged by the look
   double phi_tolerance = 0.008;     // rad: view-angle residual tolerated without an out-and-back leg
-  double out_leg = 0.15;            // m: length of the out-and-back leg
+  double out_leg = 0.15;            // m: shortest out-and-back leg (longer for a larger residual, up to 4x)
   int max_recoveries = 3;
   double ibvs_stop_error = 0.002;   // normalised image error at which IBVS stops and reads
   bool keep_steps = true;           // fill Result::steps
@@ -75,6 +85,7 @@ struct Step {
   robot::Pose2 world_T_robot;            // ground truth
   robot::Pose2 estimate;                 // what the controller used, {L} of the target
   bool detected = false;                 // the target was detected with a pose in this frame
+  double phi_sigma = 0;                  // rad, the view angle's standard deviation (the filter)
   robot::Twist2 command;                 // sent this step (reaches the wheels after the latency)
   robot::Twist2 applied;                 // acting on the wheels this step
   Eigen::Vector3d camera_world = Eigen::Vector3d::Zero();  // camera centre in {W}
@@ -94,7 +105,9 @@ struct Result {
   double path_length_m = 0, straight_line_m = 0;
   int frames = 0, frames_corner_outside = 0, recoveries = 0;
   double sim_time_s = 0, wall_time_s = 0;
+  double cpu_time_s = 0;  // this process's CPU time over the run (wall time includes other load)
   double time_to_decode_s = -1;  // sim time at decoding (-1: never)
+  double render_wall_s = 0, detect_wall_s = 0;  // wall time spent in Imaging and in the detector
 };
 
 // ---------------------------------------------------------------- the four modules
@@ -153,7 +166,7 @@ class ControlLaw {
  public:
   explicit ControlLaw(const Options& options) : options_(options) {}
   servo::ApproachCommand eye_gaze(const robot::Pose2& floor_T_robot, const robot::Pose2& floor_T_goal,
-                                  const robot::Twist2& current, double dt) const;
+                                  const robot::Twist2& current, double dt, double phi_sigma = 0.0) const;
   servo::IbvsCommand ibvs(const std::array<Eigen::Vector2d, 4>& corners_px, const Result& r,
                           const std::array<double, 4>& desired_depths, const robot::Twist2& current,
                           double dt) const;

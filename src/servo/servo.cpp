@@ -145,7 +145,7 @@ CamPolar camera_polar(const Setup& setup, const Pose2& L_T_robot) {
 }  // namespace
 
 Polar polar_state(const Setup& setup, const Pose2& L_T_robot, const Pose2& L_T_goal, const Gains& g,
-                  const FovOptions& fov) {
+                  const FovOptions& fov, double phi_sigma) {
   const CamPolar now = camera_polar(setup, L_T_robot), goal = camera_polar(setup, L_T_goal);
   Polar s;
   s.range = now.r;
@@ -154,7 +154,8 @@ Polar polar_state(const Setup& setup, const Pose2& L_T_robot, const Pose2& L_T_g
   s.bearing = landmark_bearing(setup, L_T_robot).bearing;
   const double cap = std::max(0.0, bearing_bound(setup, fov, now.r) - g.tracking_margin);
   // Forward (rho > 0) a negative bearing turns phi down; reversing (rho < 0) a positive one does.
-  s.bearing_ref = (s.rho >= 0 ? -1.0 : 1.0) * std::clamp(g.k_phi * s.phi, -cap, cap);
+  const double phi_used = std::copysign(std::max(0.0, std::abs(s.phi) - 2.0 * std::max(0.0, phi_sigma)), s.phi);
+  s.bearing_ref = (s.rho >= 0 ? -1.0 : 1.0) * std::clamp(g.k_phi * phi_used, -cap, cap);
   return s;
 }
 
@@ -182,14 +183,16 @@ std::string ApproachOptions::validate() const {
   if (std::string why = drive.validate(); !why.empty()) return "drive." + why;
   if (!(std::isfinite(stop_distance) && stop_distance >= 0)) return name_bad("stop_distance", stop_distance, ">= 0");
   if (!finite_positive(heading_gain)) return name_bad("heading_gain", heading_gain, "> 0");
+  if (!(brake_fraction > 0 && brake_fraction <= 1)) return name_bad("brake_fraction", brake_fraction, "in (0, 1]");
+  if (!(std::isfinite(min_speed) && min_speed >= 0)) return name_bad("min_speed", min_speed, ">= 0");
   return {};
 }
 
 ApproachCommand approach_law(const Setup& setup, const Pose2& L_T_robot, const Pose2& L_T_goal,
-                             const Twist2& current, double dt, const ApproachOptions& options) {
+                             const Twist2& current, double dt, const ApproachOptions& options, double phi_sigma) {
   ApproachCommand out;
   const Gains& g = options.gains;
-  out.state = polar_state(setup, L_T_robot, L_T_goal, g, options.fov);
+  out.state = polar_state(setup, L_T_robot, L_T_goal, g, options.fov, phi_sigma);
   const Polar& s = out.state;
   const double eb = s.bearing - s.bearing_ref;
   out.lyapunov = 0.5 * (s.rho * s.rho + eb * eb);
@@ -208,7 +211,11 @@ ApproachCommand approach_law(const Setup& setup, const Pose2& L_T_robot, const P
   if (std::abs(s.rho) < options.stop_distance) {
     out.nominal = {0.0, std::abs(b_w) > 1e-9 ? -options.heading_gain * s.bearing / b_w : 0.0};
   } else {
-    out.nominal.v = g.k_r * s.rho * std::cos(s.bearing);
+    const double a = std::abs(s.rho);
+    const double speed = std::max(options.min_speed,
+                                  std::min(g.k_r * a, std::sqrt(2.0 * options.brake_fraction *
+                                                                options.drive.limits.max_accel * a)));
+    out.nominal.v = std::copysign(speed, s.rho) * std::cos(s.bearing);
     out.nominal.omega = std::abs(b_w) > 1e-9 ? (-g.k_b * eb - b_v * out.nominal.v) / b_w : 0.0;
   }
   Twist2 cmd = out.nominal;

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <limits>
 
@@ -29,8 +30,8 @@ imaging::RenderOptions Options::default_render() {
   imaging::RenderOptions o;
   o.noise_sigma = 2.0;         // grey levels
   o.defocus_sigma_px = 0.4;
-  o.min_samples_per_axis = 2;  // cheap anti-aliasing: the pixel-exact edge coverage does the rest
-  o.max_samples_per_axis = 6;
+  o.min_samples_per_axis = 2;  // cheap anti-aliasing: the exact single-edge coverage does the rest
+  o.max_samples_per_axis = 4;
   o.motion_samples = 2;
   return o;
 }
@@ -53,6 +54,7 @@ std::string Options::validate() const {
   if (!(out_leg > 0)) return "out_leg must be > 0";
   if (max_recoveries < 0) return "max_recoveries must be >= 0";
   if (std::string w = render.validate(); !w.empty()) return "render." + w;
+  if (!(fusion_sigma > 0)) return "fusion_sigma must be > 0";
   return {};
 }
 
@@ -95,12 +97,40 @@ imaging::Rendered Imaging::render(const Pose2& world_T_robot, const Twist2& twis
   for (std::size_t i = 0; i < patterns_.size(); ++i) lms.push_back({&patterns_[i], transform_.cam_T_landmark(i, world_T_robot)});
   imaging::RenderOptions o = options_.render;
   o.seed = seed;
-  o.exposure_s = options_.exposure_s;
   // The camera's own velocity in its optical frame from the robot's twist: v_c = R^T (v_R + w_R x t).
   const Eigen::Matrix3d Rt = setup_.robot_T_cam.linear().transpose();
   const Eigen::Vector3d w_R(0, 0, twist.omega), v_R(twist.v, 0, 0);
-  o.camera_velocity_mps = Rt * (v_R + w_R.cross(setup_.robot_T_cam.translation()));
-  o.camera_angular_velocity_radps = Rt * w_R;
+  const Eigen::Vector3d vc = Rt * (v_R + w_R.cross(setup_.robot_T_cam.translation())), wc = Rt * w_R;
+  // At rest there is no motion blur: render the single instant.
+  const bool moving = std::abs(twist.v) > 1e-9 || std::abs(twist.omega) > 1e-9;
+  o.exposure_s = 0.0;
+  if (moving && options_.exact_motion_blur) {
+    o.exposure_s = options_.exposure_s;
+    o.camera_velocity_mps = vc;
+    o.camera_angular_velocity_radps = wc;
+  } else if (moving) {
+    // Linear blur along the image velocity of the nearest landmark centre in front of the camera:
+    // (x', y') = L(x, y, Z) (v_c, w_c), L the point's interaction matrix.
+    double best_z = std::numeric_limits<double>::infinity();
+    Eigen::Vector2d vel = Eigen::Vector2d::Zero();
+    for (const imaging::SceneLandmark& l : lms) {
+      const Eigen::Vector3d p = l.cam_T_landmark.translation();
+      if (p.z() <= 0.05 || p.z() >= best_z) continue;
+      best_z = p.z();
+      const double x = p.x() / p.z(), y = p.y() / p.z(), Z = p.z();
+      Eigen::Matrix<double, 2, 6> L;
+      L << -1 / Z, 0, x / Z, x * y, -(1 + x * x), y, 0, -1 / Z, y / Z, 1 + y * y, -x * y, -x;
+      Eigen::Matrix<double, 6, 1> V;
+      V << vc, wc;
+      const Eigen::Vector2d n = L * V;
+      vel = {setup_.camera.fx() * n.x(), setup_.camera.fy() * n.y()};
+    }
+    const double len = vel.norm() * options_.exposure_s;
+    if (len > 0.05) {
+      o.motion_blur_px = len;
+      o.motion_blur_angle_rad = std::atan2(vel.y(), vel.x());
+    }
+  }
   return imaging::render(setup_.camera, lms, o);
 }
 
@@ -127,8 +157,8 @@ Twist2 RobotMotion::step(const Twist2& command, double dt) {
 // ---------------------------------------------------------------- ControlLaw
 
 servo::ApproachCommand ControlLaw::eye_gaze(const Pose2& floor_T_robot, const Pose2& floor_T_goal,
-                                            const Twist2& current, double dt) const {
-  return servo::approach_law(options_.setup, floor_T_robot, floor_T_goal, current, dt, options_.approach);
+                                            const Twist2& current, double dt, double phi_sigma) const {
+  return servo::approach_law(options_.setup, floor_T_robot, floor_T_goal, current, dt, options_.approach, phi_sigma);
 }
 
 servo::IbvsCommand ControlLaw::ibvs(const std::array<Eigen::Vector2d, 4>& corners_px, const Result& r,
@@ -180,12 +210,48 @@ const detect::Landmark* pick(const detect::Detections& d, const std::optional<Ei
   return best;
 }
 
+// The detector on a window of the image around the predicted ring (a tracking window, as a camera's
+// region of interest): the window's camera is the full camera with its principal point shifted, so
+// poses are in the same optical frame and pixels shift back by the window's corner. Falls back to
+// the full frame when there is no prediction or nothing is found in the window.
+detect::Detections detect_tracked(const cv::Mat& image, const camera::Camera& cam, const detect::Options& o,
+                                  const std::optional<Eigen::Vector2d>& centre, double radius_px) {
+  if (centre && !cam.has_distortion() && radius_px > 0) {
+    const double half = 1.5 * radius_px + 24.0;
+    const int x0 = std::clamp(static_cast<int>(std::floor(centre->x() - half)), 0, cam.width - 1);
+    const int y0 = std::clamp(static_cast<int>(std::floor(centre->y() - half)), 0, cam.height - 1);
+    const int x1 = std::clamp(static_cast<int>(std::ceil(centre->x() + half)), 0, cam.width);
+    const int y1 = std::clamp(static_cast<int>(std::ceil(centre->y() + half)), 0, cam.height);
+    if (x1 - x0 >= 32 && y1 - y0 >= 32 && (x1 - x0) * (y1 - y0) < cam.width * cam.height * 3 / 4) {
+      camera::Camera window = cam;
+      window.width = x1 - x0;
+      window.height = y1 - y0;
+      window.K(0, 2) -= x0;
+      window.K(1, 2) -= y0;
+      window.projection.reset();
+      detect::Detections d = detect::detect(image(cv::Rect(x0, y0, x1 - x0, y1 - y0)), window, o);
+      bool found = false;
+      const Eigen::Vector2d shift(x0, y0);
+      for (detect::Landmark& l : d.landmarks) {
+        l.ring_center_px += shift;
+        l.outer.center += shift;
+        l.inner.center += shift;
+        for (auto& c : l.corners_px) c += shift;
+        found = found || (l.pose && l.pose->ok());
+      }
+      if (found) return d;
+    }
+  }
+  return detect::detect(image, cam, o);
+}
+
 }  // namespace
 
 Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_start, const Options& options) {
   if (std::string why = options.validate(); !why.empty()) throw Error("sim options: " + why);
   if (target >= scene.landmarks.size()) throw Error("sim: target landmark index out of range");
   const auto wall0 = std::chrono::steady_clock::now();
+  const std::clock_t cpu0 = std::clock();
   const servo::Setup& setup = options.setup;
   const double dt = 1.0 / options.frame_rate;
 
@@ -206,6 +272,7 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
   std::optional<Pose2> estimate;   // the target's {L} pose of the robot, as the controller knows it
   Pose2 odom_at_estimate;          // odometry when the estimate was made (dead reckoning after it)
   double last_seen = 0.0;
+  double phi_var = 0.0;            // the view angle's variance (rad^2) of the estimate
   bool goal_set = false;
   std::array<double, 4> desired_depths{};
   std::vector<Pose2> look_samples;
@@ -236,6 +303,14 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
     const Eigen::Vector3d c = goal.to_isometry() * setup.robot_T_cam.translation();
     return servo::reading_pose(setup, std::hypot(c.x(), c.y()) + extra, std::atan2(c.y(), c.x()));
   };
+  // The out-and-back leg long enough for the view-angle residual phi: each leg moves phi by about
+  // tan(B) ln((r* + L) / r*) (the reach); 70% of B as the bearing the law holds.
+  auto out_leg_for = [&](double phi) {
+    const double rs = options.reading_distance;
+    const double B = servo::bearing_bound(setup, options.approach.fov, rs) - options.approach.gains.tracking_margin;
+    const double per_leg = 2.0 * std::tan(std::max(0.01, 0.7 * B));
+    return std::clamp(rs * (std::exp(std::abs(phi) / per_leg) - 1.0), options.out_leg, 4.0 * options.out_leg);
+  };
   auto dead_reckoned = [&]() {
     return compose(*estimate, compose(inverse(odom_at_estimate), motion.odometry()));
   };
@@ -247,7 +322,7 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
     move_goals.clear();
     const servo::Polar s =
         servo::polar_state(setup, from, res.goal_floor, options.approach.gains, options.approach.fov);
-    if (std::abs(s.phi) > options.phi_tolerance) move_goals.push_back(out_pose(res.goal_floor, options.out_leg));
+    if (std::abs(s.phi) > options.phi_tolerance) move_goals.push_back(out_pose(res.goal_floor, out_leg_for(s.phi)));
     move_goals.push_back(res.goal_floor);
     move_index = 0;
   };
@@ -260,19 +335,28 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
     }
     // Imaging: the frame at the true pose, blurred by the motion acting now.
     const Pose2 truth = motion.truth();
+    const auto tr0 = std::chrono::steady_clock::now();
     const imaging::Rendered img = imaging.render(truth, motion.current(), options.seed * 1000003 + frame);
+    const auto tr1 = std::chrono::steady_clock::now();
+    res.render_wall_s += std::chrono::duration<double>(tr1 - tr0).count();
     const imaging::LandmarkTruth& gt = img.truth[target];
     ++res.frames;
     if (!gt.in_view) ++res.frames_corner_outside;
 
     // Detection (the real detector) and the Transformation to the robot's pose in {L}.
     std::optional<Eigen::Vector2d> predicted;
+    double predicted_radius = 0.0;
     if (estimate) {
       const Eigen::Isometry3d cTo = servo::cam_T_landmark(setup, dead_reckoned());
-      if (cTo.translation().z() > 0) predicted = setup.camera.project(cTo.translation());
+      if (cTo.translation().z() > 0) {
+        predicted = setup.camera.project(cTo.translation());
+        predicted_radius = setup.camera.fx() * setup.geometry.extent_radius() / cTo.translation().z();
+      }
     }
     const bool reading = phase == Phase::Read;
-    const detect::Detections det = detect::detect(img.image, setup.camera, reading ? read_options : dop);
+    const detect::Detections det =
+        detect_tracked(img.image, setup.camera, reading ? read_options : dop, predicted, predicted_radius);
+    res.detect_wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tr1).count();
     const detect::Landmark* lm = pick(det, predicted);
     std::optional<Pose2> measured;
     if (lm) {
@@ -299,7 +383,41 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
     switch (phase) {
       case Phase::Approach: {
         if (measured) {
-          estimate = measured;
+          // The detection's variance of the view angle: the covariance's (noise), plus the planar
+          // ambiguity's (far, head-on views: the other branch fits nearly as well), ratio^2 (d/2)^2
+          // with d the two branches' difference in view angle.
+          double var = std::max(1e-12, lm->pose->covariance(4, 4));
+          if (lm->pose->alternative) {
+            auto view = [&](const Eigen::Isometry3d& cTo) {
+              const Eigen::Vector3d c = transform.from_detection(cTo).to_isometry() * setup.robot_T_cam.translation();
+              return std::atan2(c.y(), c.x());
+            };
+            const double d = wrap_angle(view(lm->pose->alternative->cam_T_landmark) - view(lm->pose->best.cam_T_landmark));
+            const double ratio = lm->pose->ambiguity_ratio;
+            var += ratio * ratio * d * d / 4.0;
+          }
+          // Near-frontal views beyond ~1.1 m: the rotation error measured on rendered images
+          // (docs/servo.md: mean 0.5 deg at 1.2 m, 1.6 at 1.4 m, 2.6 at 1.6 m, ~4 deg at 1.8-3 m
+          // head-on, 0.1-0.4 deg at 20-40 deg) is far above the covariance's; model it.
+          const Eigen::Vector3d tl = lm->pose->best.cam_T_landmark.translation();
+          const Eigen::Vector3d n = lm->pose->best.cam_T_landmark.linear().col(2);
+          const double obliquity = std::acos(std::clamp(-n.dot(tl.normalized()), -1.0, 1.0));
+          if (obliquity < deg2rad(20)) {
+            const double s_amb = 0.07 * std::clamp((tl.norm() - 1.0) / 0.8, 0.0, 1.0);
+            var += s_amb * s_amb;
+          }
+          if (estimate) {
+            // Fuse with the odometry's prediction (a scalar Kalman filter on the view angle's variance).
+            const Pose2 pred = dead_reckoned();
+            const double P = phi_var + options.fusion_sigma * options.fusion_sigma;
+            const double w = P / (P + var);
+            phi_var = (1.0 - w) * P;
+            estimate = Pose2{pred.x + w * (measured->x - pred.x), pred.y + w * (measured->y - pred.y),
+                             wrap_angle(pred.yaw + w * wrap_angle(measured->yaw - pred.yaw))};
+          } else {
+            estimate = measured;
+            phi_var = var;
+          }
           odom_at_estimate = motion.odometry();
         }
         if (!estimate) break;
@@ -308,7 +426,8 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
           done = true;
           break;
         }
-        const servo::ApproachCommand c = law.eye_gaze(dead_reckoned(), res.goal_floor, motion.current(), dt);
+        const servo::ApproachCommand c =
+            law.eye_gaze(dead_reckoned(), res.goal_floor, motion.current(), dt, std::sqrt(phi_var));
         command = c.twist;
         if (std::abs(c.state.rho) < 0.02) {
           command = {};
@@ -385,14 +504,20 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
           res.status = Status::Reached;
           done = true;
         } else if (t - phase_start > 1.0) {
+          // The baseline has no recovery, and ours has spent its recoveries: the run ends undecoded
+          // (status timeout: the time allowed for reading is over).
+          if (options.controller == Controller::Ibvs || ++res.recoveries > options.max_recoveries) {
+            res.status = Status::Timeout;
+            done = true;
+            break;
+          }
           // Recovery: a small re-positioning (out and back) from the current pose, then a new read.
-          if (++res.recoveries > options.max_recoveries) break;  // wait for the timeout
           if (measured) {
             estimate = measured;
             odom_at_estimate = motion.odometry();
           }
           if (estimate) {
-            move_goals = {out_pose(res.goal_floor, options.out_leg), res.goal_floor};
+            move_goals = {out_pose(res.goal_floor, options.out_leg), res.goal_floor};  // the shortest leg
             move_index = 0;
             enter(Phase::Move, t);
           }
@@ -430,6 +555,7 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
       s.world_T_robot = truth;
       s.estimate = estimate ? dead_reckoned() : Pose2{};
       s.detected = lm != nullptr;
+      s.phi_sigma = std::sqrt(phi_var);
       s.command = command;
       s.applied = motion.current();
       s.camera_world = transform.camera_world(truth);
@@ -455,6 +581,7 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
     res.straight_line_m = std::hypot(start_floor.x - res.goal_floor.x, start_floor.y - res.goal_floor.y);
   }
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  res.cpu_time_s = static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
   return res;
 }
 

@@ -163,7 +163,7 @@ TEST(Servo, ConvergesFromManyStartsKeepingTheLandmarkInViewAndTheLimits) {
         EXPECT_TRUE(r.rho_monotone);
         // The approach alone (no look-and-move): the view angle's residual is what the range left.
         EXPECT_LT(std::hypot(r.end.x - goal.x, r.end.y - goal.y), 0.02);
-        EXPECT_LT(std::abs(qrl::robot::wrap_angle(r.end.yaw - goal.yaw)), qrl::deg2rad(1.2));
+        EXPECT_LT(std::abs(qrl::robot::wrap_angle(r.end.yaw - goal.yaw)), qrl::deg2rad(1.5));
         worst = std::min(worst, r.worst_margin);
         ++n;
       }
@@ -171,6 +171,23 @@ TEST(Servo, ConvergesFromManyStartsKeepingTheLandmarkInViewAndTheLimits) {
   }
   EXPECT_EQ(n, 162);
   RecordProperty("worst_fov_margin_deg", std::to_string(qrl::rad2deg(worst)));
+}
+
+TEST(Servo, AnOutAndBackLegRemovesTheViewAngleResidual) {
+  // Look-and-move's re-positioning on the kinematic model: from the worst approach-only ends above,
+  // 0.3 m out (reversing: the bearing reference flips) and back in.
+  const sv::Setup setup;
+  for (double view : {-60.0, 60.0}) {
+    const Case k = make_case(1.8, view, view < 0 ? 0.8 : -0.8);
+    const Trajectory a = simulate(k.start, k.goal, 40.0);
+    const Eigen::Vector3d c = k.goal.to_isometry() * setup.robot_T_cam.translation();
+    const Pose2 out = sv::reading_pose(setup, std::hypot(c.x(), c.y()) + 0.3, std::atan2(c.y(), c.x()));
+    const Trajectory b = simulate(a.end, out, 20.0);
+    const Trajectory r = simulate(b.end, k.goal, 20.0);
+    EXPECT_TRUE(b.fov_kept && r.fov_kept);
+    EXPECT_LT(std::hypot(r.end.x - k.goal.x, r.end.y - k.goal.y), 0.005) << view;
+    EXPECT_LT(std::abs(qrl::robot::wrap_angle(r.end.yaw - k.goal.yaw)), qrl::deg2rad(0.5)) << view;
+  }
 }
 
 TEST(Servo, WithoutTheFilterTheLandmarkLeavesTheView) {

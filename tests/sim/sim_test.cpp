@@ -21,11 +21,12 @@ TEST(Sim, ReachesAndDecodesFromSeveralStarts) {
     EXPECT_EQ(r.frames_corner_outside, 0);
     EXPECT_LT(r.final_position_error_m, 0.02);
     EXPECT_LT(r.final_heading_error_deg, 1.0);
-    EXPECT_LT(r.path_length_m / r.straight_line_m, 1.3);
+    // Nearly straight: the out-and-back leg of look-and-move (2 x 0.15 m) is what it may add.
+    EXPECT_LT(r.path_length_m, r.straight_line_m * 1.05 + 0.3 + 1e-9);
     RecordProperty("wall_s", std::to_string(r.wall_time_s));
-    std::printf("start %.1f,%.1f: %s in %.1f s sim, %.2f s wall, %d frames, err %.4f m %.2f deg, ratio %.3f, recoveries %d\n",
-                s.x, s.y, qrl::sim::to_string(r.status), r.sim_time_s, r.wall_time_s, r.frames, r.final_position_error_m,
-                r.final_heading_error_deg, r.path_length_m / r.straight_line_m, r.recoveries);
+    std::printf("start %.1f,%.1f: %s in %.1f s sim, %.2f s wall (%.2f s CPU), %d frames, err %.4f m %.2f deg, ratio %.3f, recoveries %d, render %.2f s, detect %.2f s\n",
+                s.x, s.y, qrl::sim::to_string(r.status), r.sim_time_s, r.wall_time_s, r.cpu_time_s, r.frames, r.final_position_error_m,
+                r.final_heading_error_deg, r.path_length_m / r.straight_line_m, r.recoveries, r.render_wall_s, r.detect_wall_s);
   }
 }
 
