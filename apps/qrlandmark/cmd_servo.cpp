@@ -92,10 +92,11 @@ std::string plot_script(const sim::Result& r, const sim::Scene& scene, std::size
       << "plot 'steps.csv' skip 1 using 1:12 with lines lw 2 title 'v', '' skip 1 using 1:13 axes x1y2 with lines lw 2 "
          "title 'omega'\nunset y2tics\nunset y2label\n";
     g << "set output 'camera_path_3d" << term[1] << "'\nset title 'Camera path (3-D)'\nset xlabel 'x (m)'\n"
-      << "set ylabel 'y (m)'\nset zlabel 'z (m)'\nset view 60,30\n"
+      << "set ylabel 'y (m)'\nset zlabel 'z (m)'\nset view 60,30\nset view equal xyz\nset zrange [0:0.8]\n"
       << "splot 'steps.csv' skip 1 using 14:15:16 with lines lw 2 title 'camera', "
       << "$landmark using 1:2:3 with lines lw 3 lc rgb 'black' title 'landmark', "
-      << "'steps.csv' every ::1::1 using 14:15:16 with points pt 7 ps 1.5 title 'initial'\n";
+      << "'steps.csv' every ::1::1 using 14:15:16 with points pt 7 ps 1.5 title 'initial'\n"
+      << "set view noequal\nset autoscale\n";
     g << "set output 'image_corners" << term[1] << "'\nset title 'Image paths of the 4 corners'\n"
       << "set xlabel 'u (px)'\nset ylabel 'v (px)'\nset xrange [-0.5:" << setup.camera.width - 0.5 << "]\n"
       << "set yrange [" << setup.camera.height - 0.5 << ":-0.5]\nset size ratio -1\n"
@@ -229,9 +230,13 @@ void eval_servo(const EvalFlags& f) {
           << '\n';
       rows[c].push_back(std::move(row));
     }
-    if ((i + 1) % 10 == 0) std::cerr << "eval servo: " << i + 1 << "/" << f.starts << " starts\n";
+    if ((i + 1) % 10 == 0) {
+      std::cerr << "eval servo: " << i + 1 << "/" << f.starts << " starts\n";
+      qrl::write_file_atomic(dir / "runs.partial.csv", csv.str());  // progress, replaced by runs.csv at the end
+    }
   }
   qrl::write_file_atomic(dir / "runs.csv", csv.str());
+  fs::remove(dir / "runs.partial.csv");
 
   std::ostringstream md;
   md.precision(3);

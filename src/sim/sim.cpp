@@ -491,7 +491,9 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
           // The view angle checked at the reading pose; re-move when it is off.
           const servo::Polar s = servo::polar_state(setup, *measured, res.goal_floor, options.approach.gains,
                                                     options.approach.fov);
-          if (std::abs(s.phi) > 2 * options.phi_tolerance && res.recoveries < options.max_recoveries) {
+          // (ours only: the baseline reads where IBVS stopped)
+          if (options.controller == Controller::EyeGaze && std::abs(s.phi) > options.phi_tolerance &&
+              res.recoveries < options.max_recoveries) {
             ++res.recoveries;
             estimate = measured;
             odom_at_estimate = motion.odometry();
