@@ -69,6 +69,7 @@ struct Options {
   double settle_speed = 0.005;      // m/s and rad/s below which the robot is at rest
   int look_frames = 5;              // still frames averaged by the look
   double phi_tolerance = 0.008;     // rad: view-angle residual tolerated without an out-and-back leg
+  double read_bearing_tolerance = 0.003;  // rad: at the reading pose, turn on the image above this bearing
   double out_leg = 0.15;            // m: shortest out-and-back leg (longer for a larger residual, up to 4x)
   int max_recoveries = 3;
   double ibvs_stop_error = 0.002;   // normalised image error at which IBVS stops and reads

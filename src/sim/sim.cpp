@@ -55,6 +55,7 @@ std::string Options::validate() const {
   if (max_recoveries < 0) return "max_recoveries must be >= 0";
   if (std::string w = render.validate(); !w.empty()) return "render." + w;
   if (!(fusion_sigma > 0)) return "fusion_sigma must be > 0";
+  if (!(read_bearing_tolerance > 0)) return "read_bearing_tolerance must be > 0";
   return {};
 }
 
@@ -273,6 +274,7 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
   Pose2 odom_at_estimate;          // odometry when the estimate was made (dead reckoning after it)
   double last_seen = 0.0;
   double phi_var = 0.0;            // the view angle's variance (rad^2) of the estimate
+  int align_turns = 0;             // visual heading corrections at the reading pose
   bool goal_set = false;
   std::array<double, 4> desired_depths{};
   std::vector<Pose2> look_samples;
@@ -487,6 +489,19 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
       case Phase::Read:
         command = {};
         if (!at_rest || t - phase_start < options.latency_s + dt) break;
+        if (measured && options.controller == Controller::EyeGaze && align_turns < 8) {
+          // The final heading closed on the image: odometry's yaw drift over the move (slip, track
+          // error) leaves the landmark a fraction of a degree off the optical axis; turn in place on
+          // the measured bearing (b' = -omega (1 + c_x / r) for the camera c_x ahead of the axis).
+          const servo::Bearing b = servo::landmark_bearing(setup, *measured);
+          if (std::abs(b.bearing) > options.read_bearing_tolerance) {
+            const double cx = setup.robot_T_cam.translation().x();
+            command = {0.0, options.approach.heading_gain * b.bearing / (1.0 + cx / std::max(0.1, b.range))};
+            ++align_turns;
+            phase_start = t;
+            break;
+          }
+        }
         if (lm && lm->stage == detect::Stage::Decoded) {
           // The view angle checked at the reading pose; re-move when it is off.
           const servo::Polar s = servo::polar_state(setup, *measured, res.goal_floor, options.approach.gains,
