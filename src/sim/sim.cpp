@@ -274,7 +274,8 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
   Pose2 odom_at_estimate;          // odometry when the estimate was made (dead reckoning after it)
   double last_seen = 0.0;
   double phi_var = 0.0;            // the view angle's variance (rad^2) of the estimate
-  int align_turns = 0;             // visual heading corrections at the reading pose
+  int align_frames = 0;            // frames of visual heading correction at the reading pose
+  double goal_phi_var = std::numeric_limits<double>::infinity();  // phi_var when the goal was planned
   bool goal_set = false;
   std::array<double, 4> desired_depths{};
   std::vector<Pose2> look_samples;
@@ -419,10 +420,17 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
           } else {
             estimate = measured;
             phi_var = var;
+            goal_phi_var = var;  // the first plan (set_goal above) used this detection
           }
           odom_at_estimate = motion.odometry();
         }
         if (!estimate) break;
+        // Re-plan the desired pose while the view angle firms up (far, near-frontal first poses are off by
+        // degrees): each time its variance has fallen 4-fold since the last plan, with range to spare.
+        if (phi_var < goal_phi_var / 4.0 && servo::landmark_bearing(setup, dead_reckoned()).range > 1.3) {
+          set_goal(dead_reckoned());
+          goal_phi_var = phi_var;
+        }
         if (t - last_seen > options.lost_after_s) {
           res.status = Status::Lost;
           done = true;
@@ -488,20 +496,20 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
       }
       case Phase::Read:
         command = {};
-        if (!at_rest || t - phase_start < options.latency_s + dt) break;
-        if (measured && options.controller == Controller::EyeGaze && align_turns < 8) {
+        if (measured && options.controller == Controller::EyeGaze && align_frames < 150) {
           // The final heading closed on the image: odometry's yaw drift over the move (slip, track
-          // error) leaves the landmark a fraction of a degree off the optical axis; turn in place on
-          // the measured bearing (b' = -omega (1 + c_x / r) for the camera c_x ahead of the axis).
+          // error) leaves the landmark up to ~1 deg off the optical axis; turn in place on the
+          // measured bearing, frame by frame (b' = -omega (1 + c_x / r), camera c_x ahead of the axis).
           const servo::Bearing b = servo::landmark_bearing(setup, *measured);
           if (std::abs(b.bearing) > options.read_bearing_tolerance) {
             const double cx = setup.robot_T_cam.translation().x();
             command = {0.0, options.approach.heading_gain * b.bearing / (1.0 + cx / std::max(0.1, b.range))};
-            ++align_turns;
+            ++align_frames;
             phase_start = t;
             break;
           }
         }
+        if (!at_rest || t - phase_start < options.latency_s + dt) break;
         if (lm && lm->stage == detect::Stage::Decoded) {
           // The view angle checked at the reading pose; re-move when it is off.
           const servo::Polar s = servo::polar_state(setup, *measured, res.goal_floor, options.approach.gains,
