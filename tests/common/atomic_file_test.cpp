@@ -82,6 +82,19 @@ TEST(AtomicFile, KilledWriterLeavesOldFileIntact) {
   fs::remove_all(d);
 }
 
+TEST(AtomicFile, SeveralFilesAreOneUpdate) {
+  fs::path d = temp_dir();
+  qrl::write_file_atomic(d / "a.yaml", "old a");
+  qrl::write_files_atomic({{d / "b.pgm", "new b"}, {d / "a.yaml", "new a"}});
+  EXPECT_EQ(qrl::read_file(d / "a.yaml"), "new a");
+  EXPECT_EQ(qrl::read_file(d / "b.pgm"), "new b");
+  // The second file cannot be written: the first is not replaced and no temporary is left.
+  EXPECT_THROW(qrl::write_files_atomic({{d / "a.yaml", "newer a"}, {d / "missing" / "c", "c"}}), qrl::Error);
+  EXPECT_EQ(qrl::read_file(d / "a.yaml"), "new a");
+  EXPECT_EQ(count_files(d), 2u);
+  fs::remove_all(d);
+}
+
 TEST(AtomicFile, MissingFolderIsANamedError) {
   try {
     qrl::write_file_atomic("/nonexistent-folder-qrl/x.txt", "x");
