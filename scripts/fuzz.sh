@@ -3,7 +3,8 @@
 #   scripts/fuzz.sh [SECONDS] [TARGET...]     default 60 s, every target in fuzz/fuzz_*.cpp
 # Seeds come from fuzz/corpus/TARGET/ (read only); the growing corpus is build-fuzz/corpus/TARGET/,
 # crash inputs and logs are in build-fuzz/findings/. Prints one line per target (executions, coverage,
-# crashes) and exits 1 if any target found a crash, a leak or a timeout.
+# crashes) and exits 1 if any target found a crash, a leak, an out-of-memory or a timeout (20 s per
+# input); inputs slower than 10 s are kept and reported but do not fail.
 # Environment: JOBS (build parallelism, default nproc), FUZZ_BUILD (tree, default build-fuzz),
 # FUZZ_NO_BUILD=1 (run the targets as built).
 set -euo pipefail
@@ -48,8 +49,11 @@ for t in "${targets[@]}"; do
   runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1 || true)
   speed=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1 || true)
   cov=$( (grep -o 'cov: [0-9]*' "$log" || true) | tail -1 | cut -d' ' -f2)
-  crashes=$(find "$BUILD/findings" -name "$t-*" -type f | wc -l)
+  crashes=$(find "$BUILD/findings" -type f \( -name "$t-crash-*" -o -name "$t-leak-*" -o -name "$t-timeout-*" \
+    -o -name "$t-oom-*" \) | wc -l)
+  slow=$(find "$BUILD/findings" -type f -name "$t-slow-unit-*" | wc -l)  # over 10 s: reported, not failed
   result=ok
+  [ "$slow" -ne 0 ] && result="ok ($slow input(s) slower than 10 s kept in build-fuzz/findings/)"
   if [ "$rc" -ne 0 ] || [ "$crashes" -ne 0 ]; then
     result="FAILED (exit $rc; log $log)"
     status=1
