@@ -169,11 +169,13 @@ TEST(CmdCalibrate, ExtrinsicsBadInputs) {
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("is 640x480 but the camera"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("320x240"), std::string::npos) << r.out;
-  // An image without corners: detection is not wired in yet, the message says what to give.
+  // An image without corners and without a landmark in it: the detector finds no target; the message
+  // names the view and the image and says what to give instead.
   r = run("calibrate extrinsics --camera paper --before '" + img + "' --corners-after " + s.corners(10) +
           " --angle 10 --target-height 0.5" + out);
-  EXPECT_EQ(r.code, 2) << r.out;
-  EXPECT_NE(r.out.find("--corners-before"), std::string::npos) << r.out;
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("before: no landmark frame found in '" + img + "'"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("corners by hand"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(dir / "e.yaml"));
   fs::remove_all(dir);
 }
