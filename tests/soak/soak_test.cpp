@@ -44,7 +44,20 @@ double soak_seconds() {
 
 }  // namespace
 
+#if defined(__SANITIZE_ADDRESS__)
+#define QRL_SOAK_UNDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define QRL_SOAK_UNDER_ASAN 1
+#endif
+#endif
+
 TEST(Soak, RenderedVideoThroughTheDetectorKeepsMemoryFlat) {
+#ifdef QRL_SOAK_UNDER_ASAN
+  // AddressSanitizer keeps freed memory in its quarantine (hundreds of MB), so resident memory grows
+  // without a leak: the flat-memory check means nothing there; LeakSanitizer checks leaks instead.
+  GTEST_SKIP() << "resident memory is not a leak signal under AddressSanitizer";
+#endif
   const qrl::camera::Camera cam = qrl::camera::paper_camera();
   const qrl::marker::Pattern pattern{kObject};
   const double seconds = soak_seconds();
