@@ -7,7 +7,9 @@
 #include <cmath>
 #include <ctime>
 #include <cstring>
+#include <spawn.h>
 #include <sys/wait.h>
+#include <csignal>
 #include <unistd.h>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
@@ -231,47 +233,99 @@ int stage_rank(detect::Stage s) { return s == detect::Stage::Rings ? 1 : s == de
 
 // zxing-cpp alone, as a user would call it (finder-pattern detector, try harder). Debian's zxing-cpp
 // 1.4 keeps its assertions, and that detector aborts on some images (zxing-cpp issue #308), so it
-// runs in a child process: an abort counts as not read. `ms` gets the child's own CPU time.
-bool zxing_reads(const cv::Mat& gray, const std::string& text, double* ms) {
-  int fds[2];
-  if (pipe(fds) != 0) throw Error("eval detect: pipe() failed");
-  const pid_t pid = fork();
-  if (pid < 0) throw Error("eval detect: fork() failed");
-  if (pid == 0) {
-    close(fds[0]);
-    timespec a{}, b{};
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
-    ZXing::DecodeHints hints;
-    hints.setFormats(ZXing::BarcodeFormat::QRCode).setTryHarder(true);
-    const ZXing::ImageView view(gray.data, gray.cols, gray.rows, ZXing::ImageFormat::Lum, static_cast<int>(gray.step));
-    const ZXing::Result res = ZXing::ReadBarcode(view, hints);
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
-    const auto& bytes = res.bytes();
-    const bool ok = res.isValid() && std::string(bytes.begin(), bytes.end()) == text;
-    const double child_ms = (b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6;
-    char msg[sizeof(double) + 1];
-    msg[0] = ok ? '1' : '0';
-    std::memcpy(msg + 1, &child_ms, sizeof(double));
-    [[maybe_unused]] const ssize_t w = write(fds[1], msg, sizeof msg);
-    _exit(0);
+// runs in a worker process: this program started again (posix_spawn + exec, safe from a threaded
+// process, unlike fork) as `qrlandmark __zxing_worker`, one per evaluation thread, fed images over
+// a pipe. An abort counts as not read and the worker is started again. `ms` is the worker's CPU
+// time for the call.
+namespace {
+bool write_all(int fd, const void* data, std::size_t n) {
+  const char* p = static_cast<const char*>(data);
+  while (n > 0) {
+    const ssize_t w = write(fd, p, n);
+    if (w <= 0) return false;
+    p += w;
+    n -= static_cast<std::size_t>(w);
   }
-  close(fds[1]);
-  char msg[sizeof(double) + 1] = {'0'};
-  ssize_t got = 0;
-  while (got < static_cast<ssize_t>(sizeof msg)) {
-    const ssize_t n = read(fds[0], msg + got, sizeof msg - static_cast<std::size_t>(got));
-    if (n <= 0) break;
-    got += n;
+  return true;
+}
+bool read_all(int fd, void* data, std::size_t n) {
+  char* p = static_cast<char*>(data);
+  while (n > 0) {
+    const ssize_t r = read(fd, p, n);
+    if (r <= 0) return false;
+    p += r;
+    n -= static_cast<std::size_t>(r);
   }
-  close(fds[0]);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  if (got != static_cast<ssize_t>(sizeof msg) || !WIFEXITED(status)) {
+  return true;
+}
+
+class ZxingWorker {
+ public:
+  ~ZxingWorker() { stop(); }
+  bool reads(const cv::Mat& gray, const std::string& text, double* ms) {
     *ms = std::numeric_limits<double>::quiet_NaN();
-    return false;  // zxing-cpp aborted
+    if (pid_ <= 0 && !start()) throw Error("eval detect: cannot start the zxing-cpp worker process");
+    const cv::Mat g = gray.isContinuous() ? gray : gray.clone();
+    const std::int32_t head[3] = {g.cols, g.rows, static_cast<std::int32_t>(text.size())};
+    char reply[1 + sizeof(double)];
+    if (write_all(to_, head, sizeof head) && write_all(to_, g.data, g.total()) &&
+        write_all(to_, text.data(), text.size()) && read_all(from_, reply, sizeof reply)) {
+      std::memcpy(ms, reply + 1, sizeof(double));
+      return reply[0] == '1';
+    }
+    stop();  // the worker died (zxing-cpp aborted): not read; a new one starts on the next call
+    return false;
   }
-  std::memcpy(ms, msg + 1, sizeof(double));
-  return msg[0] == '1';
+
+ private:
+  bool start() {
+    int in[2], out[2];
+    if (pipe(in) != 0) return false;
+    if (pipe(out) != 0) return false;
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, in[0], 0);
+    posix_spawn_file_actions_adddup2(&fa, out[1], 1);
+    posix_spawn_file_actions_addclose(&fa, in[1]);
+    posix_spawn_file_actions_addclose(&fa, out[0]);
+    char arg0[] = "qrlandmark", arg1[] = "__zxing_worker";
+    char* argv[] = {arg0, arg1, nullptr};
+    pid_t pid = -1;
+    const int rc = posix_spawn(&pid, "/proc/self/exe", &fa, nullptr, argv, environ);
+    posix_spawn_file_actions_destroy(&fa);
+    close(in[0]);
+    close(out[1]);
+    if (rc != 0) {
+      close(in[1]);
+      close(out[0]);
+      return false;
+    }
+    pid_ = pid;
+    to_ = in[1];
+    from_ = out[0];
+    return true;
+  }
+  void stop() {
+    if (pid_ <= 0) return;
+    close(to_);
+    close(from_);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    pid_ = -1;
+  }
+  pid_t pid_ = -1;
+  int to_ = -1, from_ = -1;
+};
+}  // namespace
+
+bool zxing_reads(const cv::Mat& gray, const std::string& text, double* ms) {
+  static const bool sigpipe_ignored = [] {
+    std::signal(SIGPIPE, SIG_IGN);  // a write to a worker that died must fail, not kill us
+    return true;
+  }();
+  (void)sigpipe_ignored;
+  thread_local ZxingWorker worker;
+  return worker.reads(gray, text, ms);
 }
 
 void save_png(const std::filesystem::path& path, const cv::Mat& image) {
@@ -514,6 +568,32 @@ FalsePositiveRecord Evaluator::false_positive(const Plan& plan, int image) {
   f.d1_ms = ms_since(t0);
 #endif
   return f;
+}
+
+// The worker's loop (`qrlandmark __zxing_worker`): images on stdin, one reply each on stdout.
+int zxing_worker_main() {
+  for (;;) {
+    std::int32_t head[3];
+    if (!read_all(0, head, sizeof head)) return 0;
+    if (head[0] <= 0 || head[1] <= 0 || head[2] < 0 || head[0] > 20000 || head[1] > 20000) return 1;
+    std::vector<std::uint8_t> pixels(static_cast<std::size_t>(head[0]) * static_cast<std::size_t>(head[1]));
+    std::string text(static_cast<std::size_t>(head[2]), '\0');
+    if (!read_all(0, pixels.data(), pixels.size()) || !read_all(0, text.data(), text.size())) return 1;
+    timespec a{}, b{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+    ZXing::DecodeHints hints;
+    hints.setFormats(ZXing::BarcodeFormat::QRCode).setTryHarder(true);
+    const ZXing::ImageView view(pixels.data(), head[0], head[1], ZXing::ImageFormat::Lum, head[0]);
+    const ZXing::Result res = ZXing::ReadBarcode(view, hints);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+    const auto& bytes = res.bytes();
+    const bool ok = res.isValid() && std::string(bytes.begin(), bytes.end()) == text;
+    const double ms = (b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6;
+    char reply[1 + sizeof(double)];
+    reply[0] = ok ? '1' : '0';
+    std::memcpy(reply + 1, &ms, sizeof(double));
+    if (!write_all(1, reply, sizeof reply)) return 1;
+  }
 }
 
 }  // namespace qrl::evaldetect

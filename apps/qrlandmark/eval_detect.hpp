@@ -144,4 +144,8 @@ Report write_report(const std::filesystem::path& dir, const Plan& plan, const st
                     const std::vector<FalsePositiveRecord>& false_positives, bool apriltag, bool plots,
                     const std::string& command_line, double wall_seconds, int threads);
 
+// `qrlandmark __zxing_worker`: the process that runs zxing-cpp alone for the evaluation (it may
+// abort; see eval_detect.cpp). Reads images from stdin until EOF.
+int zxing_worker_main();
+
 }  // namespace qrl::evaldetect

@@ -3,7 +3,10 @@
 #include <iostream>
 #include <vector>
 
+#include <string_view>
+
 #include "cli.hpp"
+#include "eval_detect.hpp"
 #include "qrlandmark/camera.hpp"
 #include "qrlandmark/common.hpp"
 
@@ -39,6 +42,7 @@ camera::Camera camera_flag(const std::string& flag, const std::string& value) {
 }  // namespace qrl::cli
 
 int main(int argc, char** argv) {
+  if (argc == 2 && std::string_view(argv[1]) == "__zxing_worker") return qrl::evaldetect::zxing_worker_main();
   // Images are untrusted: OpenCV refuses a header announcing more pixels than this before allocating
   // (its default, 2^30, lets a 30000 x 30000 header allocate 900 MB). 10^8 = a 100-megapixel photo.
   ::setenv("OPENCV_IO_MAX_IMAGE_PIXELS", "100000000", /*overwrite=*/0);
