@@ -4,14 +4,19 @@ target_compile_options(qrl_build_flags INTERFACE -Wall -Wextra -Wpedantic -Wshad
 if(QRL_WERROR)
   # -Wrestrict is kept as a warning: GCC 12 reports false positives inside libstdc++ for
   # `"literal" + std::to_string(...)` (GCC bug 105329).
-  target_compile_options(qrl_build_flags INTERFACE -Werror -Wno-error=restrict)
+  target_compile_options(qrl_build_flags INTERFACE -Werror)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")  # clang has no -Wrestrict (the fuzz tree is clang)
+    target_compile_options(qrl_build_flags INTERFACE -Wno-error=restrict)
+  endif()
 endif()
 if(QRL_SANITIZE)
   target_compile_options(qrl_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                          -fno-sanitize-recover=undefined)
   target_link_options(qrl_build_flags INTERFACE -fsanitize=address,undefined)
   # GCC 12 reports false -Wmaybe-uninitialized inside libstdc++ (<regex>) under the sanitizers.
-  target_compile_options(qrl_build_flags INTERFACE -Wno-error=maybe-uninitialized)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(qrl_build_flags INTERFACE -Wno-error=maybe-uninitialized)
+  endif()
 endif()
 
 if(QRL_FUZZ)
