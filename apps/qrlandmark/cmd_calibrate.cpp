@@ -152,6 +152,7 @@ struct ViewSpec {
   std::string label;  // "before", "after #2", for messages
   std::optional<fs::path> image;
   std::optional<std::array<Eigen::Vector2d, 4>> corners;
+  cv::Mat gray;           // the image, read once (load_image) for the size check and the detector
   bool detected = false;  // corners and pose from the detector (which also fits the ring)
 };
 
@@ -166,12 +167,11 @@ qrl::calib::TargetPose measure_view(const qrl::camera::Camera& cam, ViewSpec& v,
                        (v.label == "before" ? std::string("--corners-before") : std::string("--corners-after")) +
                        " u1,v1,...,u4,v4)");
     }
-    const cv::Mat img = cv::imread(v.image->string(), cv::IMREAD_GRAYSCALE);
     qrl::detect::Options opt;
     opt.geometry.scale = side / qrl::marker::Geometry{}.frame_side;
     opt.decode = false;
     if (std::string why = opt.validate(); !why.empty()) throw UsageError("--target-side: " + why);
-    const qrl::detect::Detections d = qrl::detect::detect(img, cam, opt);
+    const qrl::detect::Detections d = qrl::detect::detect(v.gray, cam, opt);
     std::vector<const qrl::detect::Landmark*> framed;
     for (const auto& lm : d.landmarks)
       if (lm.stage != qrl::detect::Stage::Rings && lm.pose) framed.push_back(&lm);
@@ -194,11 +194,14 @@ qrl::calib::TargetPose measure_view(const qrl::camera::Camera& cam, ViewSpec& v,
   return qrl::calib::cam_T_target_from_corners(cam, *v.corners, side, sigma);
 }
 
-void check_image_size(const qrl::camera::Camera& cam, const std::string& camera_arg, const fs::path& image) {
+// Reads the view's image (grey) and checks its size against the camera.
+void load_image(const qrl::camera::Camera& cam, const std::string& camera_arg, ViewSpec& v) {
+  const fs::path& image = *v.image;
   std::error_code ec;
   if (!fs::is_regular_file(image, ec))
     throw qrl::Error("cannot read image '" + image.string() + "': no such file");
-  const cv::Mat m = qrl::camera::read_image(image, cv::IMREAD_UNCHANGED);
+  const cv::Mat m = qrl::camera::read_image(image, cv::IMREAD_GRAYSCALE);
+  v.gray = m;
   if (m.cols != cam.width || m.rows != cam.height) {
     throw qrl::Error("image '" + image.string() + "' is " + std::to_string(m.cols) + "x" +
                      std::to_string(m.rows) + " but the camera '" + camera_arg + "' is calibrated for " +
@@ -258,8 +261,8 @@ void run_extrinsics(const ExtrinsicsFlags& f) {
 
   // Step 2: the camera and the images.
   const qrl::camera::Camera cam = qrl::cli::camera_flag("--camera", f.camera);
-  for (const ViewSpec& v : views) {
-    if (v.image) check_image_size(cam, f.camera, *v.image);
+  for (ViewSpec& v : views) {
+    if (v.image) load_image(cam, f.camera, v);
   }
 
   // Step 3: the target's pose in every view.

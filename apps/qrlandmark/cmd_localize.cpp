@@ -30,12 +30,6 @@ struct LocalizeArgs {
   double robot_frame_height = 0.0;
 };
 
-json pose_json(const Eigen::Isometry3d& T) {
-  const Eigen::Quaterniond q(T.linear());
-  return {{"xyz", {T.translation().x(), T.translation().y(), T.translation().z()}},
-          {"quat", {q.x(), q.y(), q.z(), q.w()}}};
-}
-
 template <int N>
 json matrix_json(const Eigen::Matrix<double, N, N>& m) {
   json a = json::array();
@@ -50,8 +44,7 @@ int run(const LocalizeArgs& a) {
   const camera::Camera cam = camera::resolve_camera(a.camera);
   const map::Registry registry = map::read_registry(a.registry);
   const Eigen::Isometry3d robot_T_cam = calib::read_extrinsics(a.extrinsics);
-  cv::Mat img = cv::imread(a.image, cv::IMREAD_GRAYSCALE);
-  if (img.empty()) throw Error(a.image + ": not a readable image (missing, unsupported format, truncated or empty)");
+  const cv::Mat img = camera::read_image(a.image, cv::IMREAD_GRAYSCALE);  // names the file and the problem
   if (img.cols != cam.width || img.rows != cam.height) {
     throw Error(a.image + ": the image is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
                 " but the camera '" + a.camera + "' is " + std::to_string(cam.width) + "x" +
@@ -92,7 +85,7 @@ int run(const LocalizeArgs& a) {
       const map::Localization loc = map::localize(robot_T_o, *entry, check);
       j["registry_id"] = entry->id;
       j["ambiguous"] = lm.ambiguous;
-      j["map_T_robot"] = pose_json(loc.map_T_robot.pose);
+      j["map_T_robot"] = map::pose_to_json(loc.map_T_robot.pose);  // the map files' pose form
       j["covariance"] = matrix_json<6>(loc.map_T_robot.covariance);
       j["floor"] = {{"x", loc.check.floor.x}, {"y", loc.check.floor.y}, {"yaw", loc.check.floor.yaw}};
       j["floor_covariance"] = matrix_json<3>(loc.floor_covariance);
