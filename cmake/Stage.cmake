@@ -40,7 +40,7 @@ function(qrl_stage name)
   add_library(qrl_${name} STATIC ${sources})
   target_include_directories(qrl_${name}
     PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
-    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(qrl_${name} PUBLIC ${ARG_DEPS} PRIVATE $<BUILD_INTERFACE:qrl_build_flags>)
   set_property(GLOBAL APPEND PROPERTY QRL_STAGES qrl_${name})
 endfunction()

@@ -11,6 +11,14 @@ qrl_stage(calib    DEPS qrl_camera qrl_pose qrl_robot yaml-cpp opencv_calib3d op
 qrl_stage(servo    DEPS qrl_robot qrl_camera qrl_marker qrl_pose)
 qrl_stage(sim      DEPS qrl_servo qrl_imaging qrl_detect)
 qrl_stage(map      DEPS qrl_payload nlohmann_json::nlohmann_json yaml-cpp opencv_core opencv_imgproc opencv_imgcodecs)
+qrl_stage(tour     DEPS qrl_sim qrl_map qrl_detect qrl_imaging yaml-cpp)
+
+# The demo's default scenario, compiled into the tour stage.
+set(home_scenario ${PROJECT_SOURCE_DIR}/scenarios/home.yaml)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${home_scenario})
+file(READ ${home_scenario} QRL_HOME_SCENARIO)
+configure_file(tour/default_scenario.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/tour/default_scenario.cpp @ONLY)
+target_sources(qrl_tour PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/tour/default_scenario.cpp)
 
 get_property(stages GLOBAL PROPERTY QRL_STAGES)
 add_library(qrlandmark INTERFACE)

@@ -110,6 +110,9 @@ struct Pose2 {
   Eigen::Isometry3d to_isometry() const;                   // the 3-D pose, z = 0
   static Pose2 from_isometry(const Eigen::Isometry3d& T);  // projects onto the plane (yaw from x axis)
 };
+// Planar pose algebra: compose(a_T_b, b_T_c) = a_T_c; inverse(a_T_b) = b_T_a (yaw wrapped to (-pi, pi]).
+Pose2 compose(const Pose2& a_T_b, const Pose2& b_T_c);
+Pose2 inverse(const Pose2& a_T_b);
 
 enum class KinematicsStatus {
   kOk,

@@ -74,6 +74,9 @@ struct Options {
   int max_recoveries = 3;
   double ibvs_stop_error = 0.002;   // normalised image error at which IBVS stops and reads
   bool keep_steps = true;           // fill Result::steps
+  // Where the caller saw the target in the first frame (ring centre, px): picks it among several
+  // landmarks in view (a tour's search chose it). None: the first landmark with a pose.
+  std::optional<Eigen::Vector2d> target_hint_px;
   std::uint64_t seed = 1;           // odometry noise and image noise
 
   static imaging::RenderOptions default_render();
@@ -98,6 +101,9 @@ struct Result {
   Status status = Status::Timeout;
   std::string decoded_payload;
   std::optional<Eigen::Isometry3d> last_cam_T_landmark;  // the last detected pose of the target
+  Eigen::Matrix<double, 6, 6> last_covariance = Eigen::Matrix<double, 6, 6>::Zero();  // its covariance (pose stage)
+  robot::Pose2 world_T_end;           // the true final pose (ground truth, for scoring)
+  robot::Pose2 start_T_end_odometry;  // the final pose relative to the start as wheel odometry measured it
   robot::Pose2 goal_floor;                               // the desired pose in {L}
   robot::Pose2 goal_world;                               // and in {W}
   std::array<Eigen::Vector2d, 4> desired_corners_px{};   // the desired image's corners

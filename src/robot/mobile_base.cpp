@@ -59,6 +59,16 @@ Pose2 Pose2::from_isometry(const Eigen::Isometry3d& T) {
   return {T.translation().x(), T.translation().y(), std::atan2(T.linear()(1, 0), T.linear()(0, 0))};
 }
 
+Pose2 compose(const Pose2& a, const Pose2& b) {
+  const double c = std::cos(a.yaw), s = std::sin(a.yaw);
+  return {a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, wrap_angle(a.yaw + b.yaw)};
+}
+
+Pose2 inverse(const Pose2& a) {
+  const double c = std::cos(a.yaw), s = std::sin(a.yaw);
+  return {-(c * a.x + s * a.y), -(-s * a.x + c * a.y), wrap_angle(-a.yaw)};
+}
+
 MobileBaseIk mobile_base_inverse(const Pose2& world_T_robot, const MobileBaseIkOptions& options) {
   MobileBaseIk ik;
   const double d = std::hypot(world_T_robot.x, world_T_robot.y);

@@ -14,6 +14,8 @@ namespace qrl::sim {
 using robot::Pose2;
 using robot::Twist2;
 using robot::wrap_angle;
+using robot::compose;
+using robot::inverse;
 
 const char* to_string(Status s) {
   switch (s) {
@@ -116,7 +118,8 @@ imaging::Rendered Imaging::render(const Pose2& world_T_robot, const Twist2& twis
     Eigen::Vector2d vel = Eigen::Vector2d::Zero();
     for (const imaging::SceneLandmark& l : lms) {
       const Eigen::Vector3d p = l.cam_T_landmark.translation();
-      if (p.z() <= 0.05 || p.z() >= best_z) continue;
+      // Landmarks in (or near) the field of view only: one beside the camera has no image to blur.
+      if (p.z() <= 0.05 || p.z() >= best_z || std::abs(p.x()) > p.z() || std::abs(p.y()) > p.z()) continue;
       best_z = p.z();
       const double x = p.x() / p.z(), y = p.y() / p.z(), Z = p.z();
       Eigen::Matrix<double, 2, 6> L;
@@ -126,7 +129,7 @@ imaging::Rendered Imaging::render(const Pose2& world_T_robot, const Twist2& twis
       const Eigen::Vector2d n = L * V;
       vel = {setup_.camera.fx() * n.x(), setup_.camera.fy() * n.y()};
     }
-    const double len = vel.norm() * options_.exposure_s;
+    const double len = std::min(100.0, vel.norm() * options_.exposure_s);
     if (len > 0.05) {
       o.motion_blur_px = len;
       o.motion_blur_angle_rad = std::atan2(vel.y(), vel.x());
@@ -170,16 +173,6 @@ servo::IbvsCommand ControlLaw::ibvs(const std::array<Eigen::Vector2d, 4>& corner
 // ---------------------------------------------------------------- the run
 
 namespace {
-
-// Pose composition on the floor: a * b.
-Pose2 compose(const Pose2& a, const Pose2& b) {
-  const double c = std::cos(a.yaw), s = std::sin(a.yaw);
-  return {a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, wrap_angle(a.yaw + b.yaw)};
-}
-Pose2 inverse(const Pose2& a) {
-  const double c = std::cos(a.yaw), s = std::sin(a.yaw);
-  return {-(c * a.x + s * a.y), -(-s * a.x + c * a.y), wrap_angle(-a.yaw)};
-}
 
 enum class Phase { Approach, Settle, Look, Move, Read, Ibvs };
 const char* name(Phase p) {
@@ -349,7 +342,9 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
     // Detection (the real detector) and the Transformation to the robot's pose in {L}.
     std::optional<Eigen::Vector2d> predicted;
     double predicted_radius = 0.0;
-    if (estimate) {
+    if (!estimate && options.target_hint_px && frame == 0) {
+      predicted = *options.target_hint_px;  // the first frame: where the caller saw the target
+    } else if (estimate) {
       const Eigen::Isometry3d cTo = servo::cam_T_landmark(setup, dead_reckoned());
       if (cTo.translation().z() > 0) {
         predicted = setup.camera.project(cTo.translation());
@@ -364,6 +359,7 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
     std::optional<Pose2> measured;
     if (lm) {
       res.last_cam_T_landmark = lm->pose->best.cam_T_landmark;
+      res.last_covariance = lm->pose->covariance;
       measured = transform.from_detection(lm->pose->best.cam_T_landmark);
       last_seen = t;
     }
@@ -598,6 +594,8 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
     res.sim_time_s = t + dt;
   }
 
+  res.world_T_end = motion.truth();
+  res.start_T_end_odometry = compose(inverse(world_T_start), motion.odometry());
   // Errors of the true final pose against the desired pose.
   const Pose2 end_floor = transform.to_floor(target, motion.truth());
   if (goal_set) {
