@@ -59,5 +59,12 @@ function(qrl_test stage)
     QRL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     QRL_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
     QRL_CLI_PATH="$<TARGET_FILE:qrlandmark_cli>")
-  gtest_discover_tests(test_${stage} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "${stage};${ARG_LABELS}")
+  # Labels: gtest_discover_tests (CMake 3.25) writes PROPERTIES unquoted, so a list "a;b" would become
+  # LABELS a plus a stray b (then `ctest -LE no_sanitize` excluded nothing). The labels are set by an
+  # include file run after the discovered tests' own, on their list.
+  gtest_discover_tests(test_${stage} DISCOVERY_TIMEOUT 120 TEST_LIST test_${stage}_list)
+  set(labels_file ${CMAKE_CURRENT_BINARY_DIR}/test_${stage}_labels.cmake)
+  file(WRITE ${labels_file}
+       "if(test_${stage}_list)\n  set_tests_properties(\${test_${stage}_list} PROPERTIES LABELS \"${stage};${ARG_LABELS}\")\nendif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${labels_file})
 endfunction()

@@ -417,6 +417,13 @@ struct DemoFlags {
 
 void run_demo(const DemoFlags& f) {
   const tour::Scenario scenario = f.scenario.empty() ? tour::default_scenario() : tour::load_scenario(f.scenario);
+  // The output folder is prepared before the tour, so that a bad -o fails at once.
+  const fs::path out = fs::absolute(f.out).lexically_normal();
+  fs::path target = out;
+  if (target.filename().empty()) target = target.parent_path();
+  const fs::path partial = target.string() + ".partial-" + std::to_string(::getpid());
+  fs::remove_all(partial);
+  fs::create_directories(partial);
   std::cerr << "demo: scenario " << scenario.source << ": " << scenario.rooms.size() << " rooms, "
             << scenario.landmarks.size() << " landmarks\n";
   tour::TourOptions opt;
@@ -432,14 +439,15 @@ void run_demo(const DemoFlags& f) {
     n.k_right *= f.odometry_scale * f.odometry_scale;
   }
   opt.progress = [](const std::string& line) { std::cerr << "demo: " << line << "\n"; };
-  const tour::TourResult result = tour::run(scenario, opt);
-  // Everything into a fresh folder, renamed into place at the end.
-  const fs::path out = fs::absolute(f.out).lexically_normal();
-  fs::path target = out;
-  if (target.filename().empty()) target = target.parent_path();
-  const fs::path partial = target.string() + ".partial-" + std::to_string(::getpid());
-  fs::remove_all(partial);
-  fs::create_directories(partial);
+  tour::TourResult result;
+  try {
+    result = tour::run(scenario, opt);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(partial, ec);
+    throw;
+  }
+  // Everything into the fresh folder, renamed into place at the end.
   try {
     write_outputs(scenario, result, partial, !f.no_plots);
     const fs::path old = target.string() + ".old-" + std::to_string(::getpid());

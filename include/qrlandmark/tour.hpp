@@ -135,6 +135,7 @@ struct TourOptions {
   double manhattan_tolerance = deg2rad(15);
   int max_attempts = 2;               // approaches of one landmark
   int max_searches_per_room = 6;
+  bool clutter = true;                // rendered backgrounds with procedural clutter (a fixed layout per room)
   int keep_frames = 2;                // annotated camera frames kept per approach (search view, read view)
   std::uint64_t seed = 1;
   std::function<void(const std::string&)> progress;  // one line per event (the demo prints it on stderr)

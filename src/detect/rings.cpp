@@ -17,7 +17,7 @@ namespace qrl::detect::internal {
 namespace {
 
 constexpr double kLevelMinRadius = 7.0;   // px at a pyramid level
-constexpr double kLevelMaxRadius = 28.0;
+constexpr double kLevelMaxRadius = 56.0;
 
 // From pyramid level coordinates to full resolution: cv::pyrDown's pixel i is the Gaussian centred on
 // the finer level's pixel 2i, so a level's coordinates scale by 2^L about pixel 0 (not about the
@@ -213,7 +213,9 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // The landmark's white margin gives the ring a clean outer edge all around.
     const int n_samples = edge_samples(e0);
     if (pts.size() < 0.75 * n_samples) {
-      reject(e0.center, "rings: too few outer edge points");
+      reject(e0.center, "rings: too few outer edge points (" + std::to_string(pts.size()) + " of " +
+                            std::to_string(n_samples) + " about a coarse ellipse of radius " +
+                            std::to_string(static_cast<int>(std::lround(r))) + " px, level " + std::to_string(cc.level) + ")");
       continue;
     }
     RingCandidate rc;

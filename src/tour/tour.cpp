@@ -132,9 +132,20 @@ class Tour {
   }
 
   // The camera's still view at the true pose (walls are opaque: only the current room's landmarks).
+  // The simulator's options in a room: its background clutter.
+  sim::Options options_in(std::size_t room) const {
+    sim::Options so = sim_;
+    if (o_.clutter) {
+      so.render.background = imaging::Background::Clutter;
+      so.render.clutter_seed = o_.seed * 31 + room;
+    }
+    return so;
+  }
+
   imaging::Rendered view(std::vector<std::size_t>& index) {
     const sim::Scene scene = scene_of(room_now(), &index);
-    const sim::Imaging imaging(sim_.setup, scene, sim_);
+    const sim::Options so = options_in(room_now());
+    const sim::Imaging imaging(sim_.setup, scene, so);
     return imaging.render(truth_, Twist2{}, o_.seed * 7777 + (++runs_));
   }
 
@@ -392,6 +403,7 @@ class Tour {
         m << " [" << n.odom_xy.transpose() << " pose " << n.has_pose << " handled " << handled(n.odom_xy) << "]";
       }
       say(m.str());
+      out_.frames.push_back({"failed re-acquisition (debug)", detect::annotate(img.image, s_.setup.camera, d, dop_)});
     }
     return best;
   }
@@ -481,7 +493,7 @@ void Tour::approach(Candidate c) {
     }
     std::vector<std::size_t> index;
     const sim::Scene scene = scene_of(room_now(), &index);
-    sim::Options so = sim_;
+    sim::Options so = options_in(room_now());
     so.target_hint_px = c.pixel;
     so.seed = o_.seed * 1000 + (++runs_);
     const std::clock_t cpu0 = std::clock();
