@@ -593,16 +593,26 @@ void Tour::localise(Approach& a, const payload::NavigationLandmark& nav) {
     }
     if (o_.snap_doors && entry_door_map_) {
       // The door just passed is in both rooms' payloads: move the new room so that they coincide.
-      double best = 0.6;
-      std::optional<Eigen::Vector2d> shift;
+      // The match: the new room's door nearest the one passed, within 1.5 m (the drift of a room's
+      // crossing is a few tenths of a metre), and clearly nearer than any other door of the room.
+      std::vector<std::pair<double, Eigen::Vector2d>> near;
       for (const payload::NavItem& it : nav.items) {
         if (it.kind != 'd') continue;
         const Eigen::Vector2d door_room(it.values[0] / 100.0, it.values[1] / 100.0);
         const Eigen::Vector2d d = *entry_door_map_ - apply(map_T_room, door_room);
-        if (d.norm() < best) {
-          best = d.norm();
-          shift = d;
-        }
+        near.push_back({d.norm(), d});
+      }
+      std::sort(near.begin(), near.end(), [](const auto& p, const auto& q) { return p.first < q.first; });
+      std::optional<Eigen::Vector2d> shift;
+      double best = 0, second = 1e300;
+      if (!near.empty() && near[0].first < 1.5) {
+        best = near[0].first;
+        shift = near[0].second;
+        if (near.size() > 1) second = near[1].first;
+      }
+      if (shift && second < 2.0 * best) {
+        say("two doors of the new room are as near the one passed: not placed by the door");
+        shift.reset();
       }
       if (shift) {
         map_T_room.x += shift->x();

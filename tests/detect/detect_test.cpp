@@ -209,3 +209,33 @@ TEST(Detect, SmallBlurredModulesAreReadByTheJointSolve) {
     EXPECT_EQ(d.landmarks[0].payload_text, kObject);
   }
 }
+
+// Close up over clutter (the tour's reading range): at the coarse pyramid levels the frame's corners
+// touch the ring and the clutter touches its margin, so a ring only searched there was missed: with
+// rings searched up to 28 px per level (now 56), 4 of these 20 views failed (the ring missed, or a QR
+// finder pattern passed as a tiny landmark). Every view must give exactly the one landmark, decoded.
+TEST(Detect, CloseUpOverClutterIsFoundAndRead) {
+  Scene s;
+  int found = 0, views = 0;
+  for (double dist : {0.6, 0.75, 0.9, 1.0})
+    for (double yaw : {0.0, 10.0, 20.0, 35.0})
+      for (std::uint64_t clutter : {124u, 3u}) {
+        if (clutter == 3u && yaw > 10.0) continue;
+        qrl::imaging::RenderOptions opt;
+        opt.background = qrl::imaging::Background::Clutter;
+        opt.clutter_seed = clutter;
+        opt.defocus_sigma_px = 0.4;
+        opt.noise_sigma = 2;
+        opt.seed = 3;
+        const auto r = s.render(dist, yaw, opt);
+        const auto d = qrl::detect::detect(r.image, s.cam);
+        ++views;
+        if (d.landmarks.size() == 1 && d.landmarks[0].stage == qrl::detect::Stage::Decoded &&
+            (d.landmarks[0].ring_center_px - r.truth[0].ring_center_px).norm() < 1.0)
+          ++found;
+        else
+          ADD_FAILURE() << dist << " m, yaw " << yaw << ", clutter " << clutter << ": " << d.landmarks.size()
+                        << " landmarks";
+      }
+  EXPECT_EQ(found, views);
+}
