@@ -2,7 +2,8 @@
 // CSV row per landmark per run and a summary (docs/tour.md, docs/results.md).
 //   DIR/landmarks.csv  seed, landmark, kind, read, exact, map_position_error_m, map_facing_error_deg, approaches
 //   DIR/runs.csv       seed, read, total, collisions, min_clearance_m, grid_agreement, max_room_error_m,
-//                      max_room_error_unsnapped_m, max_drift_deg, relocalisations, sim_time_s, cpu_time_s
+//                      max_room_error_unsnapped_m, max_drift_deg, relocalisations, max_localisation_error_m,
+//                      max_localisation_error_deg, sim_time_s, cpu_time_s
 //   DIR/summary.md     medians and worst cases
 #include <algorithm>
 #include <filesystem>
@@ -38,7 +39,7 @@ void run(const Flags& f) {
   std::ostringstream lm, runs;
   lm << "seed,landmark,kind,read,exact,map_position_error_m,map_facing_error_deg,approaches\n";
   runs << "seed,read,total,collisions,min_clearance_m,grid_agreement,max_room_error_m,max_room_error_unsnapped_m,"
-          "max_drift_deg,relocalisations,sim_time_s,cpu_time_s\n";
+          "max_drift_deg,relocalisations,max_localisation_error_m,max_localisation_error_deg,sim_time_s,cpu_time_s\n";
   std::vector<double> obj_err, obj_facing, read_share, cpu, agreement, room_err;
   int all_read = 0, collisions = 0;
   for (int k = 0; k < f.seeds; ++k) {
@@ -76,12 +77,14 @@ void run(const Flags& f) {
       lm << seed << ',' << s.label(i) << ',' << (object ? "object" : "navigation") << ',' << read << ',' << exact << ','
          << pe << ',' << fe << ',' << approaches << '\n';
     }
-    double max_room = 0, max_unsnapped = 0, max_drift = 0;
+    double max_room = 0, max_unsnapped = 0, max_drift = 0, max_loc = 0, max_loc_deg = 0;
     int reloc = 0;
     for (const tour::RoomVisit& v : r.visits) {
       max_room = std::max(max_room, v.room_error_m);
       max_unsnapped = std::max(max_unsnapped, v.room_error_unsnapped_m);
       max_drift = std::max(max_drift, v.drift_deg);
+      max_loc = std::max(max_loc, v.localisation_error_m);
+      max_loc_deg = std::max(max_loc_deg, v.localisation_error_deg);
       reloc += v.relocalisations;
     }
     room_err.push_back(max_room);
@@ -93,7 +96,7 @@ void run(const Flags& f) {
     agreement.push_back(r.grid_agreement);
     runs << seed << ',' << nread << ',' << s.landmarks.size() << ',' << r.collisions << ',' << r.min_clearance_m << ','
          << r.grid_agreement << ',' << max_room << ',' << max_unsnapped << ',' << max_drift << ',' << reloc << ','
-         << r.sim_time_s << ',' << r.cpu_s << '\n';
+         << max_loc << ',' << max_loc_deg << ',' << r.sim_time_s << ',' << r.cpu_s << '\n';
     std::cerr << "eval tour: seed " << seed << ": " << nread << " of " << s.landmarks.size() << " read, "
               << r.cpu_s << " s CPU\n";
   }
