@@ -107,4 +107,59 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
 cv::Mat annotate(const cv::Mat& image, const camera::Camera& camera, const Detections& detections,
                  const Options& options = {});
 
+// ---------------------------------------------------------------- temporal filter (video input)
+// For a sequence of frames of one landmark (docs/video.md). Per frame:
+//   1. branch: when the frame cannot tell the two planar-ambiguity branches apart (the other branch's
+//      posterior probability, PoseEstimate::alternative_probability, is at least
+//      prior_min_alternative_probability), the branch whose rotation is nearer the predicted pose is
+//      taken; when the image is sure of the other branch than the track's in switch_frames frames in a
+//      row, the track restarts at the image's choice (before that the prior's branch is taken: the
+//      detector's branch evidence is overconfident at range, docs/video.md);
+//   2. gate: a measurement further from the prediction than the gates starts a new track at it;
+//   3. smoothing: an alpha-beta (constant-velocity) filter on the 6-vector of the pose stage's
+//      perturbation (dt, dtheta in the camera frame, R = Exp(dtheta) R_pred):
+//        predict  t- = t + v_t dt,  R- = Exp(v_w dt) R
+//        residual r  = (t_meas - t-, Log(R_meas R-^T))
+//        update   x  = x- (+) alpha r,  v += (beta / dt) r
+//      alpha = 1, beta = 0 passes the measurement through (branch choice only).
+struct TemporalOptions {
+  double alpha = 0.3;                         // position gain, (0, 1]
+  double beta = 0.02;                         // velocity gain, [0, 1)
+  double gate_translation_m = 0.15;           // |t_meas - t-| beyond this starts a new track (m)
+  double gate_rotation_rad = 0.35;            // angle of R_meas R-^T beyond this starts a new track (rad)
+  double prior_min_alternative_probability = 1e-3;  // the prior decides the branch from this up, [0, 0.5]
+  int switch_frames = 4;                      // consecutive sure contradictions that switch the branch
+  int max_missed_frames = 15;                 // frames without a pose before the track is dropped
+  std::string validate() const;               // empty when valid, else names the bad field
+};
+
+struct TemporalEstimate {
+  Eigen::Isometry3d cam_T_landmark = Eigen::Isometry3d::Identity();  // smoothed
+  Eigen::Isometry3d measured = Eigen::Isometry3d::Identity();        // the branch taken this frame
+  bool took_alternative = false;  // the prior chose the detector's alternative branch
+  bool new_track = false;         // the track (re)started on this frame: first, after a gap or a gate
+  int track_frames = 0;           // frames in the current track, this one included
+};
+
+class TemporalFilter {
+ public:
+  // Throws qrl::Error when the options are invalid (names the field).
+  explicit TemporalFilter(const TemporalOptions& options = {});
+  // One frame, dt_s seconds after the previous one (> 0). A failed or absent estimate is a missed
+  // frame: returns nullopt (and drops the track after max_missed_frames). Throws for dt_s <= 0.
+  std::optional<TemporalEstimate> update(const pose::PoseEstimate* estimate, double dt_s);
+  // The landmark's pose (none at the Rings stage: a missed frame).
+  std::optional<TemporalEstimate> update(const Landmark& landmark, double dt_s);
+  void reset();
+  bool tracking() const { return tracking_; }
+  const TemporalOptions& options() const { return options_; }
+
+ private:
+  TemporalOptions options_;
+  bool tracking_ = false;
+  Eigen::Isometry3d pose_ = Eigen::Isometry3d::Identity();
+  Eigen::Matrix<double, 6, 1> velocity_ = Eigen::Matrix<double, 6, 1>::Zero();  // (m/s, rad/s)
+  int missed_ = 0, frames_ = 0, contradictions_ = 0;
+};
+
 }  // namespace qrl::detect
