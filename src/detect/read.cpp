@@ -13,6 +13,7 @@
 #include <cmath>
 #include <numeric>
 #include <optional>
+#include <stdexcept>
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 #include <opencv2/imgproc.hpp>
@@ -73,7 +74,14 @@ std::string decode_pure(std::vector<uint8_t> dark, int v) {
   ZXing::DecodeHints hints;
   hints.setFormats(ZXing::BarcodeFormat::QRCode).setIsPure(true).setTryRotate(false).setTryHarder(false);
   ZXing::ImageView view(img.data, img.cols, img.rows, ZXing::ImageFormat::Lum, static_cast<int>(img.step));
-  ZXing::Result res = ZXing::ReadBarcode(view, hints);
+  // zxing-cpp 1.4 throws (std::out_of_range from BitSource::readBits) for some module patterns that
+  // the joint read produces from a noisy image; a failed read is a value, never an exception.
+  ZXing::Result res;
+  try {
+    res = ZXing::ReadBarcode(view, hints);
+  } catch (const std::exception&) {
+    return {};
+  }
   if (!res.isValid()) return {};
   const auto& b = res.bytes();
   return std::string(b.begin(), b.end());

@@ -209,3 +209,22 @@ TEST(Detect, SmallBlurredModulesAreReadByTheJointSolve) {
     EXPECT_EQ(d.landmarks[0].payload_text, kObject);
   }
 }
+
+// Frame 871 of `qrlandmark eval video` (2 m, yaw 12 deg, pitch 4 deg, clutter, colour, defocus 0.6 px,
+// noise 3, seed 872): the joint read handed zxing-cpp a module pattern on which it threw
+// std::out_of_range (BitSource::readBits), which escaped detect() and ended `locate` on the video.
+TEST(Detect, AZxingExceptionOnAJointReadIsAFailedRead) {
+  Scene s;
+  qrl::imaging::RenderOptions o;
+  o.color = true;
+  o.background = qrl::imaging::Background::Clutter;
+  o.defocus_sigma_px = 0.6;
+  o.noise_sigma = 3;
+  o.seed = 872;
+  auto r = s.render(2.0, 12, o, 4);
+  qrl::detect::Detections d;
+  ASSERT_NO_THROW(d = qrl::detect::detect(r.image, s.cam));
+  ASSERT_EQ(d.landmarks.size(), 1u);
+  ASSERT_TRUE(d.landmarks[0].pose);
+  EXPECT_LT(max_corner_error(d.landmarks[0], r.truth[0]), 0.2);
+}
