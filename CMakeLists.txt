@@ -17,6 +17,7 @@ option(QRL_BUILD_TESTS "Build the tests" ON)
 option(QRL_BUILD_BENCH "Build the benchmarks" ON)
 option(QRL_FUZZ "Build the libFuzzer targets in fuzz/ (clang; instruments every stage with ASan + UBSan)" OFF)
 
+include(GNUInstallDirs)
 include(cmake/Dependencies.cmake)
 include(cmake/Stage.cmake)
 

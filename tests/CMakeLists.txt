@@ -13,3 +13,13 @@ qrl_test(servo    DEPS qrl_servo qrl_imaging)
 qrl_test(sim      DEPS qrl_sim LABELS no_sanitize)
 qrl_test(cli      DEPS qrlandmark ZXing::ZXing nlohmann_json::nlohmann_json)
 qrl_test(soak     DEPS qrl_detect qrl_imaging LABELS no_sanitize)
+
+# The installed package: cmake --install to a temporary prefix, then examples/cpp built against it.
+# Not in the sanitizer or fuzz trees (their libraries need the sanitizer runtime the example lacks).
+if(NOT QRL_SANITIZE AND NOT QRL_FUZZ)
+  add_test(NAME install_example
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                   -DWORK_DIR=${PROJECT_BINARY_DIR}/install_test -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+                   -DBUILD_TYPE=${CMAKE_BUILD_TYPE} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
+  set_tests_properties(install_example PROPERTIES LABELS "install" TIMEOUT 600)
+endif()
