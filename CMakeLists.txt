@@ -16,6 +16,7 @@ option(QRL_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" O
 option(QRL_BUILD_TESTS "Build the tests" ON)
 option(QRL_BUILD_BENCH "Build the benchmarks" ON)
 option(QRL_FUZZ "Build the libFuzzer targets in fuzz/ (clang; instruments every stage with ASan + UBSan)" OFF)
+option(QRL_PYTHON "Build the Python module (pybind11) when pybind11 and Python 3 are found" ON)
 
 include(GNUInstallDirs)
 include(cmake/Dependencies.cmake)
@@ -23,6 +24,25 @@ include(cmake/Stage.cmake)
 
 add_subdirectory(src)
 add_subdirectory(apps/qrlandmark)
+# The Python module: not in the sanitizer or fuzz trees (the interpreter is not instrumented).
+set(QRL_HAVE_PYTHON OFF)
+if(QRL_PYTHON AND NOT QRL_SANITIZE AND NOT QRL_FUZZ)
+  # The Debian interpreter, which has the Debian python3-numpy and python3-pytest: a pyenv or venv
+  # interpreter earlier on PATH would lack them. -DPython3_EXECUTABLE=... chooses another.
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 COMPONENTS Interpreter Development.Module)
+  if(Python3_FOUND)
+    find_package(pybind11 CONFIG)
+  endif()
+  if(Python3_FOUND AND pybind11_FOUND)
+    set(QRL_HAVE_PYTHON ON)
+    add_subdirectory(python)
+  else()
+    message(STATUS "QRL_PYTHON: pybind11 or Python 3 development files not found, no Python module")
+  endif()
+endif()
 if(QRL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -16,6 +16,8 @@ PACKAGES=(
   nlohmann-json3-dev libcli11-dev libyaml-cpp-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   libapriltag-dev                 # peer detector in evaluations and benchmarks
+  pybind11-dev python3-dev        # the Python module (python/)
+  python3-pytest python3-numpy    # its tests (tests/python)
   # tools used by tests and reports
   gnuplot-nox                     # plots
   poppler-utils                   # pdftoppm / pdfinfo: tests render the generated PDF back

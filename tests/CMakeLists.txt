@@ -23,3 +23,12 @@ if(NOT QRL_SANITIZE AND NOT QRL_FUZZ)
                    -DBUILD_TYPE=${CMAKE_BUILD_TYPE} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
   set_tests_properties(install_example PROPERTIES LABELS "install" TIMEOUT 600)
 endif()
+
+# The Python module's tests (pytest), with the module from build/python.
+if(QRL_HAVE_PYTHON)
+  add_test(NAME python_tests
+           COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_tests PROPERTIES LABELS "python"
+                       ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;QRL_CLI=$<TARGET_FILE:qrlandmark_cli>"
+                       TIMEOUT 600)
+endif()
