@@ -92,6 +92,8 @@ void run(const Flags& f) {
   if (std::string why = topt.validate(); !why.empty()) throw qrl::UsageError("--alpha/--beta: " + why);
   std::string codec = f.codec;
   if (codec == "auto") codec = qrl::cli::can_write_video("FFV1", ".avi") ? "FFV1" : "MJPG";
+  else if (!qrl::cli::can_write_video(codec, ".avi"))
+    throw qrl::Error("--codec " + codec + ": this OpenCV build cannot write it into an .avi file (try MJPG)");
   std::error_code ec;
   fs::create_directories(f.output, ec);
   if (ec) throw qrl::Error("cannot create '" + f.output + "': " + ec.message());

@@ -266,6 +266,17 @@ TEST_F(BadInput, EveryCommandFailsCleanly) {
       {"eval pose --trials -3 -o " + O + "ep", 2, "trials"},
       {"eval pose --trials 1 -o " + D + "good.png/x", 1, "good.png"},
       {"demo -o " + D + "good.png/x", 1, "good.png"},
+      // ---------------------------------------------------------------- video input and output
+      {"locate", 2, "--device"},
+      {"locate --device 97 --annotate-video " + O + "a.avi", 1, "device 97"},
+      {"locate " + D + "good.png --annotate-video " + O + "a.avi --video-codec XY", 2, "XY"},
+      {"locate " + D + "good.png --annotate-video " + O + "nofolder/a.avi", 1, "nofolder"},
+      {"locate " + D + "good.png --temporal --temporal-alpha 0", 2, "alpha"},
+      {"locate " + D + "missing.avi --annotate-video " + O + "a.avi", 1, "missing.avi"},
+      {"eval video --seconds 1 -o " + O + "ev", 2, "seconds"},
+      {"eval video --distance 9 -o " + O + "ev", 2, "distance"},
+      {"eval video --codec QQQQ -o " + O + "ev", 1, "QQQQ"},
+      {"eval video --seconds 2 -o " + D + "good.png/x", 1, "good.png"},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.args);
