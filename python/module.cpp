@@ -43,19 +43,26 @@ py::object g_error;  // qrlandmark.Error
 [[noreturn]] void raise_parse_error(const qrl::payload::ParseError& e, const std::string& what) {
   py::object exc = g_error(what + ": " + e.to_string());
   exc.attr("field") = e.field;
-  exc.attr("offset") = e.offset == qrl::payload::ParseError::kNoOffset ? py::object(py::none()) : py::int_(e.offset);
+  exc.attr("offset") =
+      e.offset == qrl::payload::ParseError::kNoOffset ? py::object(py::none()) : py::int_(e.offset);
   PyErr_SetObject(g_error.ptr(), exc.ptr());
   throw py::error_already_set();
 }
 
 py::object to_python(const json& j) {
   switch (j.type()) {
-    case json::value_t::null: return py::none();
-    case json::value_t::boolean: return py::bool_(j.get<bool>());
-    case json::value_t::number_integer: return py::int_(j.get<std::int64_t>());
-    case json::value_t::number_unsigned: return py::int_(j.get<std::uint64_t>());
-    case json::value_t::number_float: return py::float_(j.get<double>());
-    case json::value_t::string: return py::str(j.get<std::string>());
+    case json::value_t::null:
+      return py::none();
+    case json::value_t::boolean:
+      return py::bool_(j.get<bool>());
+    case json::value_t::number_integer:
+      return py::int_(j.get<std::int64_t>());
+    case json::value_t::number_unsigned:
+      return py::int_(j.get<std::uint64_t>());
+    case json::value_t::number_float:
+      return py::float_(j.get<double>());
+    case json::value_t::string:
+      return py::str(j.get<std::string>());
     case json::value_t::array: {
       py::list l;
       for (const auto& v : j) l.append(to_python(v));
@@ -66,7 +73,8 @@ py::object to_python(const json& j) {
       for (const auto& [k, v] : j.items()) d[py::str(k)] = to_python(v);
       return d;
     }
-    default: return py::none();
+    default:
+      return py::none();
   }
 }
 
@@ -155,17 +163,19 @@ struct ImageView {
   cv::Mat mat;
 };
 ImageView image_view(const py::array& image) {
-  if (!py::isinstance<py::array_t<std::uint8_t>>(image) || image.dtype().kind() != 'u' || image.itemsize() != 1)
+  if (!py::isinstance<py::array_t<std::uint8_t>>(image) || image.dtype().kind() != 'u' ||
+      image.itemsize() != 1)
     throw qrl::Error("image: need a uint8 array, got dtype " + py::str(image.dtype()).cast<std::string>());
   const int nd = static_cast<int>(image.ndim());
   if (nd != 2 && !(nd == 3 && (image.shape(2) == 3 || image.shape(2) == 1)))
     throw qrl::Error("image: need shape (H, W) grey or (H, W, 3) BGR");
   const int channels = nd == 2 ? 1 : static_cast<int>(image.shape(2));
-  const bool rows_contiguous = image.strides(0) > 0 && image.strides(1) == channels &&
-                               (nd == 2 || image.strides(2) == 1);
+  const bool rows_contiguous =
+      image.strides(0) > 0 && image.strides(1) == channels && (nd == 2 || image.strides(2) == 1);
   ImageView v;
-  v.keep = rows_contiguous ? image
-                           : py::array(py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>(image));
+  v.keep = rows_contiguous
+               ? image
+               : py::array(py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>(image));
   const int type = channels == 1 ? CV_8UC1 : CV_8UC3;
   v.mat = cv::Mat(static_cast<int>(image.shape(0)), static_cast<int>(image.shape(1)), type,
                   const_cast<void*>(v.keep.data()), static_cast<std::size_t>(v.keep.strides(0)));
@@ -263,8 +273,8 @@ py::dict detections_dict(const qrl::detect::Detections& d) {
 // ---------------------------------------------------------------- video
 class Video {
  public:
-  Video(const py::object& source, std::optional<qrl::camera::Camera> camera, double scale, bool decode, bool temporal,
-        int max_frames)
+  Video(const py::object& source, std::optional<qrl::camera::Camera> camera, double scale, bool decode,
+        bool temporal, int max_frames)
       : camera_(camera_or_paper(camera)), options_(detect_options(scale, decode)), max_frames_(max_frames) {
     if (max_frames < 0) throw qrl::Error("max_frames must be >= 0");
     if (py::isinstance<py::int_>(source)) {
@@ -300,8 +310,9 @@ class Video {
       const qrl::detect::Landmark* lm = nullptr;
       for (const auto& l : d.landmarks)
         if (l.pose && l.pose->ok()) {
-          if (!lm || (filter_->tracking() && (l.pose->best.cam_T_landmark.translation() - last_t_).norm() <
-                                                 (lm->pose->best.cam_T_landmark.translation() - last_t_).norm()))
+          if (!lm ||
+              (filter_->tracking() && (l.pose->best.cam_T_landmark.translation() - last_t_).norm() <
+                                          (lm->pose->best.cam_T_landmark.translation() - last_t_).norm()))
             lm = &l;
         }
       auto f = filter_->update(lm ? &*lm->pose : nullptr, 1.0 / fps_);
@@ -343,7 +354,8 @@ PYBIND11_MODULE(qrlandmark, m) {
       "docs/python.md has a quick start.";
   g_error = py::exception<qrl::Error>(m, "Error", PyExc_ValueError);
   m.attr("Error").attr("__doc__") =
-      "Raised for bad input: a malformed payload (with .field and .offset naming where), an image of the wrong "
+      "Raised for bad input: a malformed payload (with .field and .offset naming where), an image of the "
+      "wrong "
       "type, an unreadable file, invalid options. The message is the library's.";
   py::register_exception_translator([](std::exception_ptr p) {
     try {
@@ -360,37 +372,47 @@ PYBIND11_MODULE(qrlandmark, m) {
   // ------------------------------------------------------------ camera
   py::class_<qrl::camera::Camera>(m, "Camera",
                                   "Pinhole camera with plumb_bob distortion (pixel centres at integers).")
-      .def(py::init([](int width, int height, const Eigen::Matrix3d& K, std::vector<double> dist, std::string name) {
+      .def(py::init([](int width, int height, const Eigen::Matrix3d& K, std::vector<double> dist,
+                       std::string name) {
              qrl::camera::Camera c;
              c.width = width, c.height = height, c.K = K, c.name = name;
-             if (dist.size() != 5 && !dist.empty()) throw qrl::Error("dist: need 5 values (k1, k2, p1, p2, k3)");
+             if (dist.size() != 5 && !dist.empty())
+               throw qrl::Error("dist: need 5 values (k1, k2, p1, p2, k3)");
              for (std::size_t i = 0; i < dist.size(); ++i) c.dist[i] = dist[i];
              if (std::string why = c.validate(); !why.empty()) throw qrl::Error("camera: " + why);
              return c;
            }),
            py::arg("width"), py::arg("height"), py::arg("K"), py::arg("dist") = std::vector<double>{},
-           py::arg("name") = "camera", "A camera of width x height pixels, intrinsics K (3x3), distortion dist.")
+           py::arg("name") = "camera",
+           "A camera of width x height pixels, intrinsics K (3x3), distortion dist.")
       .def_static("paper", &qrl::camera::paper_camera, "The paper's camera: 640x480, f = 865.1 / 857.9 px.")
-      .def_static("read", [](const fs::path& p) { return qrl::camera::read_camera_info(p); }, py::arg("path"),
-                  "Reads a ROS camera_info YAML file.")
-      .def("write", [](const qrl::camera::Camera& c, const fs::path& p) { qrl::camera::write_camera_info(c, p); },
-           py::arg("path"), "Writes the camera as ROS camera_info YAML (atomically).")
+      .def_static(
+          "read", [](const fs::path& p) { return qrl::camera::read_camera_info(p); }, py::arg("path"),
+          "Reads a ROS camera_info YAML file.")
+      .def(
+          "write",
+          [](const qrl::camera::Camera& c, const fs::path& p) { qrl::camera::write_camera_info(c, p); },
+          py::arg("path"), "Writes the camera as ROS camera_info YAML (atomically).")
       .def_readwrite("name", &qrl::camera::Camera::name)
       .def_readwrite("width", &qrl::camera::Camera::width)
       .def_readwrite("height", &qrl::camera::Camera::height)
-      .def_property("K", [](const qrl::camera::Camera& c) { return mat(c.K); },
-                    [](qrl::camera::Camera& c, const Eigen::Matrix3d& K) { c.K = K; }, "Intrinsics (3x3).")
       .def_property(
-          "dist", [](const qrl::camera::Camera& c) { return std::vector<double>(c.dist.begin(), c.dist.end()); },
+          "K", [](const qrl::camera::Camera& c) { return mat(c.K); },
+          [](qrl::camera::Camera& c, const Eigen::Matrix3d& K) { c.K = K; }, "Intrinsics (3x3).")
+      .def_property(
+          "dist",
+          [](const qrl::camera::Camera& c) { return std::vector<double>(c.dist.begin(), c.dist.end()); },
           [](qrl::camera::Camera& c, const std::vector<double>& d) {
             if (d.size() != 5) throw qrl::Error("dist: need 5 values (k1, k2, p1, p2, k3)");
             std::copy(d.begin(), d.end(), c.dist.begin());
           },
           "plumb_bob distortion (k1, k2, p1, p2, k3).")
-      .def("project", [](const qrl::camera::Camera& c, const Eigen::Vector3d& p) { return vec(c.project(p)); },
-           py::arg("p_cam"), "Pixel of a point in the optical frame (with distortion).")
+      .def(
+          "project", [](const qrl::camera::Camera& c, const Eigen::Vector3d& p) { return vec(c.project(p)); },
+          py::arg("p_cam"), "Pixel of a point in the optical frame (with distortion).")
       .def("__repr__", [](const qrl::camera::Camera& c) {
-        return "<qrlandmark.Camera '" + c.name + "' " + std::to_string(c.width) + "x" + std::to_string(c.height) + ">";
+        return "<qrlandmark.Camera '" + c.name + "' " + std::to_string(c.width) + "x" +
+               std::to_string(c.height) + ">";
       });
 
   // ------------------------------------------------------------ payload
@@ -417,16 +439,18 @@ PYBIND11_MODULE(qrlandmark, m) {
       },
       py::arg("payload"),
       "Encodes a payload dict (the JSON schema of docs/payload.md, e.g. {'kind': 'object', 'id': 1, 'name':\n"
-      "'fridge', ...}) to its exact fixed-width text. Returns {'text': str, 'warnings': [str]} (names longer\n"
+      "'fridge', ...}) to its exact fixed-width text. Returns {'text': str, 'warnings': [str]} (names "
+      "longer\n"
       "than 8 characters are abbreviated with a warning). Raises qrlandmark.Error naming the bad field.");
-  m.def("describe", [](const std::string& text) { return qrl::marker::describe_payload(text); }, py::arg("text"),
-        "Human-readable lines describing a payload text (never raises).");
+  m.def(
+      "describe", [](const std::string& text) { return qrl::marker::describe_payload(text); },
+      py::arg("text"), "Human-readable lines describing a payload text (never raises).");
 
   // ------------------------------------------------------------ marker
   m.def(
       "generate",
-      [](const py::object& payload, const fs::path& path, double scale, const std::string& ring_colour, double dpi,
-         const std::string& paper, bool landscape, bool caption) {
+      [](const py::object& payload, const fs::path& path, double scale, const std::string& ring_colour,
+         double dpi, const std::string& paper, bool landscape, bool caption) {
         qrl::marker::Geometry g;
         g.scale = scale;
         if (std::string why = g.validate(); !why.empty()) throw qrl::Error("scale: " + why);
@@ -447,8 +471,10 @@ PYBIND11_MODULE(qrlandmark, m) {
         }
       },
       py::arg("payload"), py::arg("path"), py::arg("scale") = 1.0, py::arg("ring_colour") = "black",
-      py::arg("dpi") = 600.0, py::arg("paper") = "A3", py::arg("landscape") = false, py::arg("caption") = true,
-      "Writes the printable landmark for a payload (text or dict) to path (.pdf at true scale on `paper`, .svg,\n"
+      py::arg("dpi") = 600.0, py::arg("paper") = "A3", py::arg("landscape") = false,
+      py::arg("caption") = true,
+      "Writes the printable landmark for a payload (text or dict) to path (.pdf at true scale on `paper`, "
+      ".svg,\n"
       ".png at `dpi`), atomically. scale 1 = the standard's 14.3 cm frame; ring_colour a name or '#rrggbb'.");
 
   // ------------------------------------------------------------ imaging
@@ -466,9 +492,9 @@ PYBIND11_MODULE(qrlandmark, m) {
       "offset_px, turned by yaw (about its vertical axis), pitch and roll (degrees); all 0 = head-on.");
   m.def(
       "render",
-      [](const py::object& payload, const py::object& pose, std::optional<qrl::camera::Camera> camera, double scale,
-         double noise, double blur, const std::string& background, bool color, std::uint64_t seed,
-         int jpeg_quality) {
+      [](const py::object& payload, const py::object& pose, std::optional<qrl::camera::Camera> camera,
+         double scale, double noise, double blur, const std::string& background, bool color,
+         std::uint64_t seed, int jpeg_quality) {
         const auto& cam = camera_or_paper(camera);
         qrl::marker::Geometry g;
         g.scale = scale;
@@ -479,8 +505,10 @@ PYBIND11_MODULE(qrlandmark, m) {
         o.color = color;
         o.seed = seed;
         o.jpeg_quality = jpeg_quality;
-        if (background == "clutter") o.background = qrl::imaging::Background::Clutter;
-        else if (background != "flat") throw qrl::Error("background: 'flat' or 'clutter', not '" + background + "'");
+        if (background == "clutter")
+          o.background = qrl::imaging::Background::Clutter;
+        else if (background != "flat")
+          throw qrl::Error("background: 'flat' or 'clutter', not '" + background + "'");
         const qrl::imaging::SceneLandmark scene{&pattern, pose_of(pose)};
         qrl::imaging::Rendered r;
         {
@@ -497,8 +525,10 @@ PYBIND11_MODULE(qrlandmark, m) {
       py::arg("payload"), py::arg("cam_T_landmark"), py::arg("camera") = py::none(), py::arg("scale") = 1.0,
       py::arg("noise") = 0.0, py::arg("blur") = 0.0, py::arg("background") = "flat", py::arg("color") = false,
       py::arg("seed") = 0, py::arg("jpeg_quality") = 0,
-      "Renders the landmark of a payload (text or dict) at cam_T_landmark ({'R', 't'} as from view_pose, or a\n"
-      "4x4 matrix) with exact anti-aliasing. noise: read noise std dev (grey levels); blur: defocus sigma (px);\n"
+      "Renders the landmark of a payload (text or dict) at cam_T_landmark ({'R', 't'} as from view_pose, or "
+      "a\n"
+      "4x4 matrix) with exact anti-aliasing. noise: read noise std dev (grey levels); blur: defocus sigma "
+      "(px);\n"
       "background 'flat' or 'clutter'; color: BGR output. Returns (image, truth) with truth = {'R', 't',\n"
       "'corners_px' (4x2, P1..P4), 'ring_center_px', 'in_view'}.");
 
@@ -523,20 +553,23 @@ PYBIND11_MODULE(qrlandmark, m) {
         return out;
       },
       py::arg("image"), py::arg("camera") = py::none(), py::arg("scale") = 1.0, py::arg("decode") = true,
-      "Finds, localises and reads the landmarks in a uint8 image ((H, W) grey or (H, W, 3) BGR; any row stride,\n"
-      "viewed without a copy when each row is contiguous). Returns a list of dicts, one per landmark: 'stage'\n"
+      "Finds, localises and reads the landmarks in a uint8 image ((H, W) grey or (H, W, 3) BGR; any row "
+      "stride,\n"
+      "viewed without a copy when each row is contiguous). Returns a list of dicts, one per landmark: "
+      "'stage'\n"
       "('rings', 'frame' or 'decoded'), 'ring_center_px', 'range_m', 'bearing', and from the frame stage on\n"
       "'corners_px' (4x2, P1..P4), 'R' (3x3), 't' (3) of cam_T_landmark, 'covariance' (6x6: x, y, z, rot x,\n"
       "rot y, rot z), 'reprojection_error_px', 'ambiguous', 'alternative' (the other branch or None),\n"
       "'payload' (text or None), 'fields' (parsed payload dict or None), 'read_error', 'time_ms'.");
-  py::class_<Video>(m, "Video",
-                    "Frames of a video file or a camera device, located one by one: iterate to get one dict per\n"
-                    "frame: 'frame', 'time_s', 'image', 'landmarks' (as locate()), 'timing_ms', and with\n"
-                    "temporal=True 'temporal' (the followed landmark's filtered pose {'R', 't', 'landmark',\n"
-                    "'took_alternative', 'new_track', 'track_frames'} or None; docs/video.md).")
+  py::class_<Video>(
+      m, "Video",
+      "Frames of a video file or a camera device, located one by one: iterate to get one dict per\n"
+      "frame: 'frame', 'time_s', 'image', 'landmarks' (as locate()), 'timing_ms', and with\n"
+      "temporal=True 'temporal' (the followed landmark's filtered pose {'R', 't', 'landmark',\n"
+      "'took_alternative', 'new_track', 'track_frames'} or None; docs/video.md).")
       .def(py::init<const py::object&, std::optional<qrl::camera::Camera>, double, bool, bool, int>(),
-           py::arg("source"), py::arg("camera") = py::none(), py::arg("scale") = 1.0, py::arg("decode") = true,
-           py::arg("temporal") = false, py::arg("max_frames") = 0,
+           py::arg("source"), py::arg("camera") = py::none(), py::arg("scale") = 1.0,
+           py::arg("decode") = true, py::arg("temporal") = false, py::arg("max_frames") = 0,
            "source: a video file path, or an int camera device number (OpenCV videoio).")
       .def("__iter__", [](Video& v) -> Video& { return v; })
       .def("__next__", &Video::next)
@@ -547,13 +580,14 @@ PYBIND11_MODULE(qrlandmark, m) {
       "estimate_pose",
       [](const Eigen::MatrixX2d& corners_px, std::optional<qrl::camera::Camera> camera, double side_m,
          double sigma_px) {
-        if (corners_px.rows() != 4) throw qrl::Error("corners_px: need 4 rows (P1..P4), got " +
-                                                     std::to_string(corners_px.rows()));
+        if (corners_px.rows() != 4)
+          throw qrl::Error("corners_px: need 4 rows (P1..P4), got " + std::to_string(corners_px.rows()));
         const auto& cam = camera_or_paper(camera);
         std::array<Eigen::Vector2d, 4> img;
         for (int i = 0; i < 4; ++i) {
           auto u = cam.undistort_pixel(corners_px.row(i).transpose());
-          if (!u.converged) throw qrl::Error("corners_px: corner P" + std::to_string(i + 1) + " cannot be undistorted");
+          if (!u.converged)
+            throw qrl::Error("corners_px: corner P" + std::to_string(i + 1) + " cannot be undistorted");
           img[i] = u.point;
         }
         const auto P = qrl::pose::square_corners(side_m);
@@ -565,9 +599,12 @@ PYBIND11_MODULE(qrlandmark, m) {
       },
       py::arg("corners_px"), py::arg("camera") = py::none(), py::arg("side_m") = qrl::pose::kPaperFrameSide,
       py::arg("sigma_px") = 0.5,
-      "The landmark's pose from its frame's 4 corners P1..P4 (4x2, distorted pixels): the paper's homography\n"
-      "decomposition, Levenberg-Marquardt refinement, both ambiguity branches. Returns {'ok', 'failure', 'R',\n"
-      "'t', 'reprojection_error_px', 'covariance' (6x6), 'ambiguous', 'alternative_probability', 'alternative'}.");
+      "The landmark's pose from its frame's 4 corners P1..P4 (4x2, distorted pixels): the paper's "
+      "homography\n"
+      "decomposition, Levenberg-Marquardt refinement, both ambiguity branches. Returns {'ok', 'failure', "
+      "'R',\n"
+      "'t', 'reprojection_error_px', 'covariance' (6x6), 'ambiguous', 'alternative_probability', "
+      "'alternative'}.");
 
   // ------------------------------------------------------------ calibration
   m.def(
@@ -601,7 +638,8 @@ PYBIND11_MODULE(qrlandmark, m) {
         return d;
       },
       py::arg("images"), py::arg("cols") = 7, py::arg("rows") = 7, py::arg("square") = 0.0195,
-      "Zhang's calibration (through OpenCV) from chessboard images (inner corners cols x rows, square side m).\n"
+      "Zhang's calibration (through OpenCV) from chessboard images (inner corners cols x rows, square side "
+      "m).\n"
       "Returns {'ok', 'failure', 'camera' (Camera), 'rms_px', 'used_views', 'views_without_board',\n"
       "'intrinsics_std' (fx, fy, cx, cy, k1, k2, p1, p2, k3), 'views'}. Raises qrlandmark.Error for an\n"
       "unreadable image or images of different sizes.");
@@ -612,14 +650,16 @@ PYBIND11_MODULE(qrlandmark, m) {
       .def_readonly("resolution", &qrl::map::OccupancyGrid::resolution, "Cell side (m).")
       .def_readonly("width", &qrl::map::OccupancyGrid::width, "Cells along x.")
       .def_readonly("height", &qrl::map::OccupancyGrid::height, "Cells along y.")
-      .def_property_readonly("origin", [](const qrl::map::OccupancyGrid& g) { return vec(g.origin); },
-                             "Map (x, y) of the south-west corner of cell (0, 0).")
+      .def_property_readonly(
+          "origin", [](const qrl::map::OccupancyGrid& g) { return vec(g.origin); },
+          "Map (x, y) of the south-west corner of cell (0, 0).")
       .def_property_readonly(
           "cells",
           [](const qrl::map::OccupancyGrid& g) {
             py::array_t<std::uint8_t> a({g.height, g.width});
             for (int iy = 0; iy < g.height; ++iy)
-              for (int ix = 0; ix < g.width; ++ix) a.mutable_at(iy, ix) = static_cast<std::uint8_t>(g.at(ix, iy));
+              for (int ix = 0; ix < g.width; ++ix)
+                a.mutable_at(iy, ix) = static_cast<std::uint8_t>(g.at(ix, iy));
             return a;
           },
           "Cells as a (height, width) uint8 array indexed [iy, ix], row 0 the southernmost:\n"
@@ -642,26 +682,30 @@ PYBIND11_MODULE(qrlandmark, m) {
             return d;
           },
           py::arg("stem"),
-          "Writes stem.yaml, stem.pgm and stem.png (ROS map_server / nav2) as one atomic update; returns the paths.");
+          "Writes stem.yaml, stem.pgm and stem.png (ROS map_server / nav2) as one atomic update; returns the "
+          "paths.");
   m.def(
       "build_grid",
       [](const py::object& payload, double resolution, double wall_thickness, int border_cells) {
         const qrl::payload::Payload p = payload_of(payload);
         const auto* nav = std::get_if<qrl::payload::NavigationLandmark>(&p);
-        if (!nav) throw qrl::Error("build_grid: need a navigation payload ('xy:...'), got an object landmark");
+        if (!nav)
+          throw qrl::Error("build_grid: need a navigation payload ('xy:...'), got an object landmark");
         qrl::map::GridOptions o;
         o.resolution = resolution, o.wall_thickness = wall_thickness, o.border_cells = border_cells;
         const qrl::map::GridResult r = qrl::map::build_grid(*nav, o);
         py::dict d;
         d["grid"] = r.grid;
-        d["map_T_landmark"] = r.map_T_landmark ? py::object(pose_dict(*r.map_T_landmark)) : py::object(py::none());
+        d["map_T_landmark"] =
+            r.map_T_landmark ? py::object(pose_dict(*r.map_T_landmark)) : py::object(py::none());
         d["warnings"] = r.warnings;
         py::list labels;
         for (const auto& l : r.labels) labels.append(py::make_tuple(l.text, vec(l.position)));
         d["labels"] = labels;
         return d;
       },
-      py::arg("payload"), py::arg("resolution") = 0.05, py::arg("wall_thickness") = 0.10, py::arg("border_cells") = 1,
+      py::arg("payload"), py::arg("resolution") = 0.05, py::arg("wall_thickness") = 0.10,
+      py::arg("border_cells") = 1,
       "The occupancy grid of a navigation payload (text or dict; rules in docs/maps.md). Returns {'grid'\n"
       "(OccupancyGrid), 'map_T_landmark' (the placement item's pose or None), 'labels' [(name, (x, y))],\n"
       "'warnings'}.");

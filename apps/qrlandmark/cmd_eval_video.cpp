@@ -13,8 +13,8 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <optional>
 #include <opencv2/videoio.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -44,7 +44,8 @@ struct Flags {
   double beta = qrl::detect::TemporalOptions{}.beta;
 };
 
-const char* kPayload = "Ob_Mark:001fridge  060*070*180cup     ,bottle  ,milk    kitchen cold    ,white   ,tall    000";
+const char* kPayload =
+    "Ob_Mark:001fridge  060*070*180cup     ,bottle  ,milk    kitchen cold    ,white   ,tall    000";
 
 // The camera's view at time s: static for the first half, then a smooth motion.
 Eigen::Isometry3d truth_at(double s, const Flags& f, const qrl::camera::Camera& cam) {
@@ -69,7 +70,8 @@ Eigen::Matrix<double, 6, 1> residual(const Eigen::Isometry3d& est, const Eigen::
 
 struct Stats {  // running mean and variance of 6-vectors (Welford)
   int n = 0;
-  Eigen::Matrix<double, 6, 1> mean = Eigen::Matrix<double, 6, 1>::Zero(), m2 = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> mean = Eigen::Matrix<double, 6, 1>::Zero(),
+                              m2 = Eigen::Matrix<double, 6, 1>::Zero();
   int wrong_branch = 0, with_alternative = 0, missed = 0;
   void add(const Eigen::Matrix<double, 6, 1>& x) {
     ++n;
@@ -91,7 +93,8 @@ void run(const Flags& f) {
   topt.beta = f.beta;
   if (std::string why = topt.validate(); !why.empty()) throw qrl::UsageError("--alpha/--beta: " + why);
   std::string codec = f.codec;
-  if (codec == "auto") codec = qrl::cli::can_write_video("FFV1", ".avi") ? "FFV1" : "MJPG";
+  if (codec == "auto")
+    codec = qrl::cli::can_write_video("FFV1", ".avi") ? "FFV1" : "MJPG";
   else if (!qrl::cli::can_write_video(codec, ".avi"))
     throw qrl::Error("--codec " + codec + ": this OpenCV build cannot write it into an .avi file (try MJPG)");
   std::error_code ec;
@@ -133,7 +136,8 @@ void run(const Flags& f) {
   qrl::detect::TemporalFilter filter(topt);
   Stats raw[2], filtered[2];
   std::ostringstream csv;
-  csv << "frame,time_s,segment,found,truth_x,truth_y,truth_z,raw_x,raw_y,raw_z,raw_rot_err_deg,raw_wrong_branch,"
+  csv << "frame,time_s,segment,found,truth_x,truth_y,truth_z,raw_x,raw_y,raw_z,raw_rot_err_deg,raw_wrong_"
+         "branch,"
          "ambiguous,alternative_probability,filtered_x,filtered_y,filtered_z,filtered_rot_err_deg,"
          "filtered_wrong_branch,took_alternative,new_track,detect_ms\n";
   cv::Mat frame;
@@ -153,8 +157,8 @@ void run(const Flags& f) {
     if (!lm || !out) {
       ++raw[seg].missed;
       ++filtered[seg].missed;
-      std::snprintf(buf, sizeof buf, "%d,%.4f,%d,0,%.6f,%.6f,%.6f,,,,,,,,,,,,,,,%.3f\n", read, read / f.fps, seg,
-                    T.translation().x(), T.translation().y(), T.translation().z(), d.timing.total);
+      std::snprintf(buf, sizeof buf, "%d,%.4f,%d,0,%.6f,%.6f,%.6f,,,,,,,,,,,,,,,%.3f\n", read, read / f.fps,
+                    seg, T.translation().x(), T.translation().y(), T.translation().z(), d.timing.total);
       csv << buf;
       ++read;
       continue;
@@ -163,9 +167,9 @@ void run(const Flags& f) {
     // A branch is wrong when the other branch of the same frame is nearer the truth.
     auto wrong = [&](const Eigen::Isometry3d& taken) {
       if (!est.alternative) return false;
-      const Eigen::Isometry3d& other =
-          qrl::pose::rotation_error(taken, est.best.cam_T_landmark) < 1e-12 ? est.alternative->cam_T_landmark
-                                                                            : est.best.cam_T_landmark;
+      const Eigen::Isometry3d& other = qrl::pose::rotation_error(taken, est.best.cam_T_landmark) < 1e-12
+                                           ? est.alternative->cam_T_landmark
+                                           : est.best.cam_T_landmark;
       return qrl::pose::rotation_error(taken, T) > qrl::pose::rotation_error(other, T);
     };
     const bool raw_wrong = wrong(est.best.cam_T_landmark), filt_wrong = wrong(out->measured);
@@ -177,13 +181,14 @@ void run(const Flags& f) {
     filtered[seg].wrong_branch += filt_wrong;
     const auto& rt = est.best.cam_T_landmark.translation();
     const auto& ft = out->cam_T_landmark.translation();
-    std::snprintf(buf, sizeof buf,
-                  "%d,%.4f,%d,1,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%d,%d,%.4g,%.6f,%.6f,%.6f,%.4f,%d,%d,%d,%.3f\n", read,
-                  read / f.fps, seg, T.translation().x(), T.translation().y(), T.translation().z(), rt.x(), rt.y(),
-                  rt.z(), rad2deg(qrl::pose::rotation_error(est.best.cam_T_landmark, T)), raw_wrong, lm->ambiguous,
-                  est.alternative_probability, ft.x(), ft.y(), ft.z(),
-                  rad2deg(qrl::pose::rotation_error(out->cam_T_landmark, T)), filt_wrong, out->took_alternative,
-                  out->new_track, d.timing.total);
+    std::snprintf(
+        buf, sizeof buf,
+        "%d,%.4f,%d,1,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f,%d,%d,%.4g,%.6f,%.6f,%.6f,%.4f,%d,%d,%d,%.3f\n",
+        read, read / f.fps, seg, T.translation().x(), T.translation().y(), T.translation().z(), rt.x(),
+        rt.y(), rt.z(), rad2deg(qrl::pose::rotation_error(est.best.cam_T_landmark, T)), raw_wrong,
+        lm->ambiguous, est.alternative_probability, ft.x(), ft.y(), ft.z(),
+        rad2deg(qrl::pose::rotation_error(out->cam_T_landmark, T)), filt_wrong, out->took_alternative,
+        out->new_track, d.timing.total);
     csv << buf;
     ++read;
   }
@@ -193,24 +198,28 @@ void run(const Flags& f) {
                      video.string());
 
   std::ostringstream sum;
-  sum << "segment,filter,frames,missed,jitter_t_mm,jitter_rot_deg,bias_t_mm,frames_with_alternative,wrong_branch\n";
+  sum << "segment,filter,frames,missed,jitter_t_mm,jitter_rot_deg,bias_t_mm,frames_with_alternative,wrong_"
+         "branch\n";
   const char* seg_name[2] = {"static", "moving"};
-  std::printf("eval video: %d frames %.0f fps %s, %s; read + detect %.1f frames/s (detection %.2f ms/frame)\n",
-              frames, f.fps, codec.c_str(), f.decode ? "decoding" : "no decoding", read / wall, detect_ms / read);
-  std::printf("| segment | filter | frames | missed | jitter t (mm) | jitter rot (deg) | bias t (mm) | wrong branch |\n");
+  std::printf(
+      "eval video: %d frames %.0f fps %s, %s; read + detect %.1f frames/s (detection %.2f ms/frame)\n",
+      frames, f.fps, codec.c_str(), f.decode ? "decoding" : "no decoding", read / wall, detect_ms / read);
+  std::printf(
+      "| segment | filter | frames | missed | jitter t (mm) | jitter rot (deg) | bias t (mm) | wrong branch "
+      "|\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   for (int s = 0; s < 2; ++s) {
     for (int k = 0; k < 2; ++k) {
       const Stats& st = k == 0 ? raw[s] : filtered[s];
       const char* name = k == 0 ? "none" : "temporal";
       char buf[256];
-      std::snprintf(buf, sizeof buf, "%s,%s,%d,%d,%.3f,%.4f,%.3f,%d,%d\n", seg_name[s], name, st.n + st.missed,
-                    st.missed, st.jitter_t_mm(), st.jitter_r_deg(), 1e3 * st.mean.head<3>().norm(),
-                    st.with_alternative, st.wrong_branch);
+      std::snprintf(buf, sizeof buf, "%s,%s,%d,%d,%.3f,%.4f,%.3f,%d,%d\n", seg_name[s], name,
+                    st.n + st.missed, st.missed, st.jitter_t_mm(), st.jitter_r_deg(),
+                    1e3 * st.mean.head<3>().norm(), st.with_alternative, st.wrong_branch);
       sum << buf;
-      std::printf("| %s | %s | %d | %d | %.2f | %.3f | %.2f | %d of %d |\n", seg_name[s], name, st.n + st.missed,
-                  st.missed, st.jitter_t_mm(), st.jitter_r_deg(), 1e3 * st.mean.head<3>().norm(), st.wrong_branch,
-                  st.with_alternative);
+      std::printf("| %s | %s | %d | %d | %.2f | %.3f | %.2f | %d of %d |\n", seg_name[s], name,
+                  st.n + st.missed, st.missed, st.jitter_t_mm(), st.jitter_r_deg(),
+                  1e3 * st.mean.head<3>().norm(), st.wrong_branch, st.with_alternative);
     }
   }
   qrl::write_file_atomic(fs::path(f.output) / "frames.csv", csv.str());

@@ -8,10 +8,10 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <optional>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
+#include <optional>
 
 #include "cli.hpp"
 #include "qrlandmark/common.hpp"
@@ -111,16 +111,19 @@ const detect::Landmark* tracked_landmark(const detect::Detections& d, const dete
 }
 
 // Detects in one image or frame; returns the detection time (ms).
-double process(const std::string& name, const cv::Mat& img, const camera::Camera& cam, const detect::Options& opt,
-               const LocateArgs& a, int& index, Sequence& seq, double dt_s) {
+double process(const std::string& name, const cv::Mat& img, const camera::Camera& cam,
+               const detect::Options& opt, const LocateArgs& a, int& index, Sequence& seq, double dt_s) {
   detect::Detections d = detect::detect(img, cam, opt);
   std::optional<detect::TemporalEstimate> filtered;
   const detect::Landmark* followed = nullptr;
   if (seq.filter) {
     followed = tracked_landmark(d, *seq.filter, seq.last_t);
     filtered = seq.filter->update(followed ? &*followed->pose : nullptr, dt_s);
-    if (filtered) seq.last_t = filtered->cam_T_landmark.translation();
-    else if (!seq.filter->tracking()) seq.last_t.reset();
+    if (filtered) {
+      seq.last_t = filtered->cam_T_landmark.translation();
+    } else if (!seq.filter->tracking()) {
+      seq.last_t.reset();
+    }
   }
   if (a.json_lines) {
     json j;
@@ -191,6 +194,7 @@ void process_capture(cv::VideoCapture& cap, const std::string& name, const camer
   using Clock = std::chrono::steady_clock;
   double fps = cap.get(cv::CAP_PROP_FPS);
   if (!(fps > 0 && fps < 1000)) fps = 30.0;
+  if (seq.video) seq.video->set_fps(fps);
   cv::Mat frame;
   int n = 0;
   double detect_ms = 0;
@@ -206,9 +210,9 @@ void process_capture(cv::VideoCapture& cap, const std::string& name, const camer
   while ((a.max_frames == 0 || n < a.max_frames) && cap.read(frame)) {
     if (frame.empty()) break;
     if (frame.size() != cv::Size(cam.width, cam.height))
-      throw Error("frame " + std::to_string(n) + " is " + std::to_string(frame.cols) + "x" + std::to_string(frame.rows) +
-                  " but the camera is " + std::to_string(cam.width) + "x" + std::to_string(cam.height) +
-                  " (give --camera with the stream's camera_info)");
+      throw Error("frame " + std::to_string(n) + " is " + std::to_string(frame.cols) + "x" +
+                  std::to_string(frame.rows) + " but the camera is " + std::to_string(cam.width) + "x" +
+                  std::to_string(cam.height) + " (give --camera with the stream's camera_info)");
     detect_ms += process(name + "#" + std::to_string(n), frame, cam, opt, a, index, seq, 1.0 / fps);
     ++n;
     if (live && Clock::now() - last_report > std::chrono::seconds(5)) {
@@ -232,7 +236,8 @@ int run(const LocateArgs& a) {
   detect::TemporalOptions topt;
   topt.alpha = a.temporal_alpha;
   topt.beta = a.temporal_beta;
-  if (std::string why = topt.validate(); !why.empty()) throw UsageError("--temporal-alpha/--temporal-beta: " + why);
+  if (std::string why = topt.validate(); !why.empty())
+    throw UsageError("--temporal-alpha/--temporal-beta: " + why);
   if (!a.annotate_dir.empty()) {  // checked now, created with the first annotated image
     std::error_code ec;
     if (fs::exists(a.annotate_dir, ec) && !fs::is_directory(a.annotate_dir, ec))
@@ -300,23 +305,30 @@ const Registrar reg(30, [](CLI::App& root) {
   auto a = std::make_shared<LocateArgs>();
   CLI::App* sub = root.add_subcommand(
       "locate", "Find, localise and read landmarks in images, folders, video files or a camera device");
-  sub->add_option("inputs", a->inputs, "Image files, folders of images, or video files (.avi, .mp4, .mkv, ...)");
-  sub->add_option("--device", a->device, "Read frames from camera device N (OpenCV videoio) instead of files");
+  sub->add_option("inputs", a->inputs,
+                  "Image files, folders of images, or video files (.avi, .mp4, .mkv, ...)");
+  sub->add_option("--device", a->device,
+                  "Read frames from camera device N (OpenCV videoio) instead of files");
   sub->add_option("--max-frames", a->max_frames, "Stop each video or the device after N frames (0 = all)");
   sub->add_option("--camera", a->camera, "Camera: 'paper' or a ROS camera_info YAML file")->capture_default_str();
   sub->add_option("--scale", a->scale, "Print scale of the landmarks (1 = true scale, 0.7 = the A4 variant)")
       ->capture_default_str();
   sub->add_flag("--json", a->json_lines, "One JSON object per image or frame on its own line");
   sub->add_option("--annotate", a->annotate_dir, "Write annotated images into this folder");
-  sub->add_option("--annotate-video", a->annotate_video, "Write the annotated frames as a video (e.g. out.avi, 30 fps)");
-  sub->add_option("--video-codec", a->video_codec, "FourCC of --annotate-video (MJPG; FFV1 where OpenCV has it)")
+  sub->add_option(
+      "--annotate-video", a->annotate_video,
+      "Write the annotated frames as a video (e.g. out.avi; the input's frame rate, 30 fps for images)");
+  sub->add_option("--video-codec", a->video_codec,
+                  "FourCC of --annotate-video (MJPG; FFV1 where OpenCV has it)")
       ->capture_default_str();
   sub->add_flag("--no-decode", a->no_decode, "Stop after the pose (do not read the QR code)");
   sub->add_flag("--temporal", a->temporal,
                 "Temporal filter over the frames: the previous pose picks the ambiguity branch, alpha-beta "
                 "smoothing (docs/video.md); adds \"temporal\" to the followed landmark's JSON");
-  sub->add_option("--temporal-alpha", a->temporal_alpha, "Position gain of the filter, (0, 1]")->capture_default_str();
-  sub->add_option("--temporal-beta", a->temporal_beta, "Velocity gain of the filter, [0, 1)")->capture_default_str();
+  sub->add_option("--temporal-alpha", a->temporal_alpha, "Position gain of the filter, (0, 1]")
+      ->capture_default_str();
+  sub->add_option("--temporal-beta", a->temporal_beta, "Velocity gain of the filter, [0, 1)")
+      ->capture_default_str();
   sub->callback([a] {
     const int rc = run(*a);
     if (rc != 0) throw Error("some inputs could not be processed (see above)");

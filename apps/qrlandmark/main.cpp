@@ -49,8 +49,9 @@ int main(int argc, char** argv) {
   CLI::App app{"qrlandmark: QR-code artificial landmarks for indoor service robots"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "qrlandmark 0.1.0");
-  app.footer("Each command: qrlandmark COMMAND [SUBCOMMAND] --help. Examples of every command: docs/cli.md.\n"
-             "Exit codes: 0 success, 1 runtime failure, 2 usage error.");
+  app.footer(
+      "Each command: qrlandmark COMMAND [SUBCOMMAND] --help. Examples of every command: docs/cli.md.\n"
+      "Exit codes: 0 success, 1 runtime failure, 2 usage error.");
   auto& reg = qrl::cli::registry();
   std::stable_sort(reg.begin(), reg.end(), [](auto& a, auto& b) { return a.first < b.first; });
   for (auto& [order, setup] : reg) setup(app);

@@ -1,7 +1,8 @@
 #include "video.hpp"
 
-#include <random>
 #include <unistd.h>
+
+#include <random>
 
 #include "qrlandmark/common.hpp"
 
@@ -16,7 +17,8 @@ int parse_fourcc(const std::string& s) {
 
 fs::path temp_sibling(const fs::path& path) {
   std::random_device rd;
-  const std::string stem = "." + path.stem().string() + ".tmp" + std::to_string(::getpid()) + "_" + std::to_string(rd());
+  const std::string stem =
+      "." + path.stem().string() + ".tmp" + std::to_string(::getpid()) + "_" + std::to_string(rd());
   return path.parent_path() / (stem + path.extension().string());
 }
 }  // namespace
@@ -24,7 +26,8 @@ fs::path temp_sibling(const fs::path& path) {
 AtomicVideoWriter::AtomicVideoWriter(fs::path path, double fps, const std::string& fourcc)
     : path_(std::move(path)), fps_(fps), fourcc_(parse_fourcc(fourcc)), fourcc_name_(fourcc) {
   if (!(fps_ > 0)) throw UsageError("video frame rate must be > 0");
-  if (path_.extension().empty()) throw UsageError("video output '" + path_.string() + "' needs an extension (.avi)");
+  if (path_.extension().empty())
+    throw UsageError("video output '" + path_.string() + "' needs an extension (.avi)");
   tmp_ = temp_sibling(path_);
 }
 

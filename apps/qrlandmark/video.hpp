@@ -25,6 +25,10 @@ class AtomicVideoWriter {
   // Closes the stream and renames it to the target. Throws qrl::Error when no frame was written.
   void commit();
   int frames() const { return frames_; }
+  // The stream's frame rate, until the first frame is written (a video input's own rate).
+  void set_fps(double fps) {
+    if (frames_ == 0 && fps > 0) fps_ = fps;
+  }
 
  private:
   std::filesystem::path path_, tmp_;

@@ -31,7 +31,8 @@ int main(int argc, char** argv) {
     if (argc > 1) {
       image = qrl::camera::read_image(argv[1], cv::IMREAD_GRAYSCALE);
     } else {
-      const qrl::imaging::SceneLandmark scene{&pattern, qrl::imaging::view_pose(1.5, qrl::deg2rad(25), qrl::deg2rad(5))};
+      const qrl::imaging::SceneLandmark scene{
+          &pattern, qrl::imaging::view_pose(1.5, qrl::deg2rad(25), qrl::deg2rad(5))};
       qrl::imaging::Rendered r = qrl::imaging::render(camera, scene);
       image = r.image;
       truth = r.truth[0];

@@ -33,7 +33,8 @@ class Video : public ::testing::Test {
 };
 
 TEST_F(Video, EvalVideoThenLocateWithTheTemporalFilter) {
-  ASSERT_EQ(run("eval video --seconds 2 --no-decode -o " + dir_.string(), dir_ / "eval.txt", dir_ / "eval.err"), 0)
+  ASSERT_EQ(
+      run("eval video --seconds 2 --no-decode -o " + dir_.string(), dir_ / "eval.txt", dir_ / "eval.err"), 0)
       << qrl::read_file(dir_ / "eval.err");
   ASSERT_TRUE(fs::exists(dir_ / "sequence.avi"));
   const std::string summary = qrl::read_file(dir_ / "summary.csv");
@@ -42,8 +43,8 @@ TEST_F(Video, EvalVideoThenLocateWithTheTemporalFilter) {
   EXPECT_NE(qrl::read_file(dir_ / "eval.txt").find("frames/s"), std::string::npos);
 
   const fs::path ann = dir_ / "annotated.avi";
-  ASSERT_EQ(run("locate " + (dir_ / "sequence.avi").string() + " --json --no-decode --temporal --annotate-video " +
-                    ann.string(),
+  ASSERT_EQ(run("locate " + (dir_ / "sequence.avi").string() +
+                    " --json --no-decode --temporal --annotate-video " + ann.string(),
                 dir_ / "frames.jsonl", dir_ / "locate.err"),
             0)
       << qrl::read_file(dir_ / "locate.err");
@@ -60,7 +61,8 @@ TEST_F(Video, EvalVideoThenLocateWithTheTemporalFilter) {
     // The filtered camera position stays within 2 cm of the frame's own (2 m away, slow motion).
     double d2 = 0;
     for (int k = 0; k < 3; ++k) {
-      const double d = lm["temporal"]["camera_in_landmark"][k].get<double>() - lm["camera_in_landmark"][k].get<double>();
+      const double d =
+          lm["temporal"]["camera_in_landmark"][k].get<double>() - lm["camera_in_landmark"][k].get<double>();
       d2 += d * d;
     }
     EXPECT_LT(std::sqrt(d2), 0.02) << n;

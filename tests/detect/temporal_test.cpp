@@ -191,7 +191,8 @@ TEST(Temporal, BadOptionsAndDtAreNamed) {
 
 TEST(Temporal, RenderedStaticFramesAreSmoothed) {
   const qrl::camera::Camera cam = qrl::camera::paper_camera();
-  const qrl::marker::Pattern pattern("Ob_Mark:001fridge  060*070*180cup     ,bottle  ,milk    kitchen cold    ,white   ,tall    000");
+  const qrl::marker::Pattern pattern(
+      "Ob_Mark:001fridge  060*070*180cup     ,bottle  ,milk    kitchen cold    ,white   ,tall    000");
   const qrl::imaging::SceneLandmark scene{&pattern, qrl::imaging::view_pose(1.5, 0.3, 0.1, 0.0, {}, &cam)};
   qrl::detect::Options dopt;
   dopt.decode = false;
