@@ -279,7 +279,7 @@ class Video {
     if (max_frames < 0) throw qrl::Error("max_frames must be >= 0");
     if (py::isinstance<py::int_>(source)) {
       const int dev = source.cast<int>();
-      if (!cap_.open(dev)) throw qrl::Error("cannot open camera device " + std::to_string(dev));
+      if (!cap_.open(dev, cv::CAP_V4L2)) throw qrl::Error("cannot open camera device " + std::to_string(dev));
     } else {
       const std::string path = py::str(source).cast<std::string>();
       if (!fs::exists(path)) throw qrl::Error("video '" + path + "': no such file");

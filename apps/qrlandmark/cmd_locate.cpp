@@ -254,7 +254,8 @@ int run(const LocateArgs& a) {
   }
   int failures = 0, index = 0;
   if (a.device >= 0) {
-    cv::VideoCapture cap(a.device);
+    // V4L2, the Linux camera interface: CAP_ANY would also probe gphoto2, whose USB scan leaks.
+    cv::VideoCapture cap(a.device, cv::CAP_V4L2);
     if (!cap.isOpened()) throw Error("cannot open camera device " + std::to_string(a.device));
     process_capture(cap, "device " + std::to_string(a.device), cam, opt, a, index, seq, /*live=*/true);
     if (seq.video) seq.video->commit();
