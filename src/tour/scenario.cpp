@@ -103,8 +103,9 @@ payload::NavigationLandmark Scenario::navigation_payload(std::size_t r) const {
   std::map<char, int> numbers;
   for (const Obstacle& o : room.obstacles) {
     const char k = item_kind_for(o.name);
+    // Objects are centre and half extents (docs/payload.md, the paper's table 3).
     nav.items.push_back({k, ++numbers[k] % 10,
-                         {to_cm(o.centre.x()), to_cm(o.centre.y()), to_cm(o.size.x()), to_cm(o.size.y())}});
+                         {to_cm(o.centre.x()), to_cm(o.centre.y()), to_cm(o.size.x() / 2), to_cm(o.size.y() / 2)}});
   }
   for (const LandmarkSpec& l : landmarks) {
     if (l.room != r || l.kind != map::LandmarkKind::Navigation) continue;

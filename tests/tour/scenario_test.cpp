@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
+#include <array>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -81,6 +83,24 @@ TEST(Scenario, ADoorIsTheSameWorldPointInBothRoomsPayloads) {
     }
     EXPECT_EQ(doors, 1);
   }
+}
+
+// Furniture becomes object items of centre and half extents, and the grid covers exactly it.
+TEST(Scenario, FurnitureIsAnObjectItemOfCentreAndHalfExtents) {
+  const Scenario s = qrl::tour::parse_scenario(kTwoRooms, "two_rooms.yaml");
+  const auto nav = s.navigation_payload(0);
+  const auto fridge = std::find_if(nav.items.begin(), nav.items.end(), [](const auto& it) { return it.kind == 'f'; });
+  ASSERT_NE(fridge, nav.items.end());
+  EXPECT_EQ(fridge->values, (std::array<int, 4>{260, 265, 35, 35}));  // centre (2.6, 2.65), 0.7 x 0.7 m
+  const auto grid = qrl::map::build_grid(nav).grid;
+  auto cell = [&](double x, double y) {
+    const auto c = grid.cell_of(x, y);
+    return c ? grid.at((*c)[0], (*c)[1]) : qrl::map::Cell::Unknown;
+  };
+  EXPECT_EQ(cell(2.6, 2.65), qrl::map::Cell::Object);
+  EXPECT_EQ(cell(2.26, 2.65), qrl::map::Cell::Object);  // 1 cm inside its west side
+  EXPECT_EQ(cell(2.20, 2.65), qrl::map::Cell::Free);    // 5 cm outside
+  EXPECT_EQ(cell(2.6, 2.24), qrl::map::Cell::Free);
 }
 
 TEST(Scenario, MalformedScenariosNameTheLineAndTheField) {
