@@ -27,7 +27,7 @@ rooms:
     origin: [9.0, 0.0]
     size: [3.5, 3.5]
     furniture:
-      - {name: bed,      centre: [1.0, 0.8], size: [1.4, 1.6]}
+      - {name: bed,      centre: [1.0, 0.75], size: [1.4, 1.5]}
       - {name: wardrobe, centre: [1.8, 3.2], size: [1.2, 0.6]}
 doors:
   - {rooms: [kitchen, living], centre: [4.0, 1.0], width: 0.9}
@@ -46,7 +46,7 @@ landmarks:
   - {type: object, room: living, position: [8.5, 1.2], facing: 180,
      id: 4, name: tv, size_cm: [50, 120, 60], related: [remote], attributes: [black, screen]}
   - {type: navigation, room: bedroom, position: [12.5, 1.5], facing: 180}
-  - {type: object, room: bedroom, position: [10.7, 0.8], facing: 0,
+  - {type: object, room: bedroom, position: [10.7, 0.75], facing: 0,
      id: 5, name: bed, size_cm: [140, 180, 50], related: [pillow, blanket], attributes: [soft, white]}
   - {type: object, room: bedroom, position: [10.8, 2.9], facing: -90,
      id: 6, name: wardrobe, size_cm: [120, 60, 200], related: [shirt, coat, shoes], attributes: [wooden, tall]}

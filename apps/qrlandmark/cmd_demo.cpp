@@ -258,6 +258,7 @@ void write_outputs(const tour::Scenario& s, const tour::TourResult& r, const fs:
   tj["landmarks_read"] = r.landmarks_read();
   tj["missed"] = r.missed;
   tj["collisions"] = r.collisions;
+  tj["min_clearance_m"] = r.min_clearance_m;
   tj["grid_agreement"] = r.grid_agreement;
   tj["sim_time_s"] = r.sim_time_s;
   tj["cpu_time_s"] = r.cpu_s;
@@ -324,6 +325,8 @@ void write_outputs(const tour::Scenario& s, const tour::TourResult& r, const fs:
              {"worst localisation error (at a navigation landmark)", fmt(1000 * worst_loc, 1) + " mm"},
              {"home grid agreement with the truth", fmt(100 * r.grid_agreement, 2) + " % of known cells"},
              {"collision steps (true robot disc on a wall or furniture)", std::to_string(r.collisions)},
+             {"closest approach of the robot's centre to a wall or furniture",
+              fmt(r.min_clearance_m, 3) + " m (robot radius 0.20 m)"},
              {"simulated time", fmt(r.sim_time_s, 1) + " s"},
              {"CPU time of the tour", fmt(r.cpu_s, 1) + " s"}});
   if (!r.missed.empty()) {
