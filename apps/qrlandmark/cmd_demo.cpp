@@ -432,15 +432,7 @@ void run_demo(const DemoFlags& f) {
   tour::TourOptions opt;
   opt.seed = f.seed;
   if (!(f.odometry_scale >= 0 && f.odometry_scale <= 10)) throw UsageError("--odometry-errors: must be in [0, 10]");
-  {
-    robot::OdometryNoise& n = opt.sim.odometry;
-    n.left_scale_error *= f.odometry_scale;
-    n.right_scale_error *= f.odometry_scale;
-    n.track_error *= f.odometry_scale;
-    n.slip_sigma *= f.odometry_scale;
-    n.k_left *= f.odometry_scale * f.odometry_scale;
-    n.k_right *= f.odometry_scale * f.odometry_scale;
-  }
+  opt.sim.odometry = opt.sim.odometry.scaled(f.odometry_scale);
   opt.progress = [](const std::string& line) { std::cerr << "demo: " << line << "\n"; };
   tour::TourResult result;
   try {

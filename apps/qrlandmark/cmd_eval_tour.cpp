@@ -47,13 +47,7 @@ void run(const Flags& f) {
     tour::TourOptions o;
     o.seed = seed;
     o.keep_frames = 0;
-    robot::OdometryNoise& n = o.sim.odometry;
-    n.left_scale_error *= f.odometry_scale;
-    n.right_scale_error *= f.odometry_scale;
-    n.track_error *= f.odometry_scale;
-    n.slip_sigma *= f.odometry_scale;
-    n.k_left *= f.odometry_scale * f.odometry_scale;
-    n.k_right *= f.odometry_scale * f.odometry_scale;
+    o.sim.odometry = o.sim.odometry.scaled(f.odometry_scale);
     const tour::TourResult r = tour::run(s, o);
     for (std::size_t i = 0; i < s.landmarks.size(); ++i) {
       bool read = false, exact = false;

@@ -221,6 +221,8 @@ struct OdometryNoise {
   double k_left = 0.0;             // m: variance of the left travel per metre travelled
   double k_right = 0.0;            // m: variance of the right travel per metre travelled
   std::string validate() const;
+  // The same model with every error `s` times as large (the variances s^2 times): 0 = perfect wheels.
+  OdometryNoise scaled(double s) const;
 };
 
 // Ground truth versus odometry for a simulated drive. Both start at `start` in the odometry frame.

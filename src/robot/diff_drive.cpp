@@ -204,6 +204,17 @@ Pose2 integrate_wheel_travel(const Pose2& odom_T_base, double left_m, double rig
   return advance(odom_T_base, 0.5 * (left_m + right_m), (right_m - left_m) / track_width);
 }
 
+OdometryNoise OdometryNoise::scaled(double s) const {
+  OdometryNoise n = *this;
+  n.left_scale_error *= s;
+  n.right_scale_error *= s;
+  n.track_error *= s;
+  n.slip_sigma *= s;
+  n.k_left *= s * s;
+  n.k_right *= s * s;
+  return n;
+}
+
 DiffDriveSimulator::DiffDriveSimulator(const DiffDrive& drive, const OdometryNoise& noise, std::uint64_t seed,
                                        const Pose2& start)
     : drive_(drive), noise_(noise), rng_(seed), odom_T_base_(start), true_pose_(start) {

@@ -250,3 +250,17 @@ TEST(DiffDriveSimulator, SeededAndWithTheModelledVariance) {
 
 }  // namespace
 }  // namespace qrl::robot
+
+TEST(OdometryNoise, ScaledMultipliesTheErrorsAndTheVariancesBySquared) {
+  const qrl::robot::OdometryNoise n{0.002, -0.002, 0.005, 0.01, 1e-5, 2e-5};
+  const auto h = n.scaled(0.5);
+  EXPECT_DOUBLE_EQ(h.left_scale_error, 0.001);
+  EXPECT_DOUBLE_EQ(h.right_scale_error, -0.001);
+  EXPECT_DOUBLE_EQ(h.track_error, 0.0025);
+  EXPECT_DOUBLE_EQ(h.slip_sigma, 0.005);
+  EXPECT_DOUBLE_EQ(h.k_left, 2.5e-6);
+  EXPECT_DOUBLE_EQ(h.k_right, 5e-6);
+  const auto z = n.scaled(0.0);
+  EXPECT_EQ(z.track_error, 0.0);
+  EXPECT_EQ(z.k_right, 0.0);
+}
