@@ -196,6 +196,24 @@ const qrl::camera::Camera& camera_or_paper(const std::optional<qrl::camera::Came
   return c ? *c : paper;
 }
 
+// The fields a pose estimate gives, shared by locate's landmarks and estimate_pose; `ambiguous` is
+// the caller's (the detector decides with the ring, estimate_pose from the corners alone).
+void add_pose_fields(py::dict& d, const qrl::pose::PoseEstimate& e, bool ambiguous) {
+  d["R"] = mat(e.best.cam_T_landmark.linear());
+  d["t"] = vec(e.best.cam_T_landmark.translation());
+  d["reprojection_error_px"] = e.best.rms_error_px;
+  d["covariance"] = mat(e.covariance);
+  d["ambiguous"] = ambiguous;
+  d["alternative_probability"] = e.alternative_probability;
+  if (e.alternative) {
+    py::dict alt = pose_dict(e.alternative->cam_T_landmark);
+    alt["reprojection_error_px"] = e.alternative->rms_error_px;
+    d["alternative"] = alt;
+  } else {
+    d["alternative"] = py::none();
+  }
+}
+
 py::dict landmark_dict(const qrl::detect::Landmark& lm) {
   py::dict d;
   d["stage"] = qrl::detect::to_string(lm.stage);
@@ -208,20 +226,8 @@ py::dict landmark_dict(const qrl::detect::Landmark& lm) {
   }
   if (lm.pose && lm.pose->ok()) {
     const auto& e = *lm.pose;
-    d["R"] = mat(e.best.cam_T_landmark.linear());
-    d["t"] = vec(e.best.cam_T_landmark.translation());
+    add_pose_fields(d, e, lm.ambiguous);  // the detector's call on the ambiguity (the ring decides)
     d["camera_in_landmark"] = vec(e.best.cam_T_landmark.inverse().translation());
-    d["reprojection_error_px"] = e.best.rms_error_px;
-    d["covariance"] = mat(e.covariance);
-    d["ambiguous"] = lm.ambiguous;
-    d["alternative_probability"] = e.alternative_probability;
-    if (e.alternative) {
-      py::dict alt = pose_dict(e.alternative->cam_T_landmark);
-      alt["reprojection_error_px"] = e.alternative->rms_error_px;
-      d["alternative"] = alt;
-    } else {
-      d["alternative"] = py::none();
-    }
   }
   d["payload"] = lm.payload_text.empty() ? py::object(py::none()) : py::object(py::str(lm.payload_text));
   d["fields"] = lm.fields ? to_python(qrl::payload::to_json(*lm.fields)) : py::object(py::none());
@@ -234,19 +240,7 @@ py::dict pose_estimate_dict(const qrl::pose::PoseEstimate& e) {
   d["ok"] = e.ok();
   d["failure"] = e.failure;
   if (!e.ok()) return d;
-  d["R"] = mat(e.best.cam_T_landmark.linear());
-  d["t"] = vec(e.best.cam_T_landmark.translation());
-  d["reprojection_error_px"] = e.best.rms_error_px;
-  d["covariance"] = mat(e.covariance);
-  d["ambiguous"] = e.ambiguous;
-  d["alternative_probability"] = e.alternative_probability;
-  if (e.alternative) {
-    py::dict alt = pose_dict(e.alternative->cam_T_landmark);
-    alt["reprojection_error_px"] = e.alternative->rms_error_px;
-    d["alternative"] = alt;
-  } else {
-    d["alternative"] = py::none();
-  }
+  add_pose_fields(d, e, e.ambiguous);
   return d;
 }
 
