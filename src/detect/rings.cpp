@@ -8,6 +8,7 @@
 // inside it) that rejects filled discs and clutter, and the perspective-corrected centre.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 
@@ -43,12 +44,15 @@ int edge_samples(const Ellipse& e) {
   return std::clamp(static_cast<int>(2 * M_PI * 0.5 * (e.semi_major + e.semi_minor) / 1.5), 24, 256);
 }
 
+// Stops early (returning what it has) once more than `max_misses` samples found no edge.
 std::vector<Eigen::Vector2d> edge_points(const cv::Mat& gray, const Ellipse& guess, bool dark_inside,
-                                         double search_px, double min_strength) {
+                                         double search_px, double min_strength,
+                                         int max_misses = std::numeric_limits<int>::max()) {
   const int n = edge_samples(guess);
   std::vector<Eigen::Vector2d> pts;
   pts.reserve(n);
   for (int i = 0; i < n; ++i) {
+    if (i - static_cast<int>(pts.size()) > max_misses) break;
     const double phi = 2 * M_PI * i / n;
     Eigen::Vector2d nrm;
     const Eigen::Vector2d p = ellipse_point(guess, phi, &nrm);
@@ -65,8 +69,10 @@ void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c,
                 std::vector<double>& values) {
   values.clear();
   const double r = 0.5 * (e.semi_major + e.semi_minor);
-  const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.0), 32, 360);
-  const int m = std::max(2, static_cast<int>((r1 - r0) * r / 0.7));
+  // Rays about 1 px apart along the ellipse and samples about 0.7 px apart along each ray, capped: the
+  // medians taken from these are settled long before a large ring's hundreds of rays x dozens of samples.
+  const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.0), 32, 180);
+  const int m = std::clamp(static_cast<int>((r1 - r0) * r / 0.7), 2, 8);
   for (int i = 0; i < n; ++i) {
     const double phi = 2 * M_PI * i / n;
     const Eigen::Vector2d p = ellipse_point(e, phi);
@@ -99,7 +105,7 @@ double angular_agreement(const cv::Mat& gray, const Ellipse& e, double ratio, do
   const double r = 0.5 * (e.semi_major + e.semi_minor);
   const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.0), 32, 360);
   const auto mean_on_ray = [&](const Eigen::Vector2d& p, double r0, double r1) {
-    const int m = std::max(2, static_cast<int>((r1 - r0) * r / 0.5));
+    const int m = std::clamp(static_cast<int>((r1 - r0) * r / 0.5), 2, 8);
     double sum = 0;
     for (int j = 0; j < m; ++j) {
       const double f = r0 + (r1 - r0) * (j + 0.5) / m;
@@ -118,6 +124,32 @@ double angular_agreement(const cv::Mat& gray, const Ellipse& e, double ratio, do
     if (ring < ink + 0.45 * contrast && inside > ring + 0.3 * contrast) ++good;
   }
   return static_cast<double>(good) / n;
+}
+
+// The points of a closed contour that lie on its convex hull (within `tol` px of a hull edge). The
+// hull's vertices are contour points in contour order (cyclically), so each contour point is measured
+// against the one hull edge that spans it: O(N), where a point-in-polygon distance per point is O(N H).
+void points_on_hull(const std::vector<cv::Point>& c, const std::vector<int>& hull_idx, double tol,
+                    std::vector<cv::Point>& out) {
+  out.clear();
+  const int n = static_cast<int>(c.size()), h = static_cast<int>(hull_idx.size());
+  if (h < 3) return;
+  // Hull indices in increasing contour order (convexHull returns them in hull order, which runs
+  // along the contour in one direction or the other).
+  std::vector<int> idx(hull_idx);
+  std::sort(idx.begin(), idx.end());
+  for (int k = 0; k < h; ++k) {
+    const int i0 = idx[k], i1 = idx[(k + 1) % h];
+    const cv::Point a = c[i0], b = c[i1];
+    const double dx = b.x - a.x, dy = b.y - a.y, len = std::hypot(dx, dy);
+    const int span = (i1 - i0 + n) % n;
+    out.push_back(a);
+    for (int s = 1; s < span; ++s) {
+      const cv::Point p = c[(i0 + s) % n];
+      const double d = len > 0 ? std::abs(dx * (p.y - a.y) - dy * (p.x - a.x)) / len : std::hypot(p.x - a.x, p.y - a.y);
+      if (d < tol) out.push_back(p);
+    }
+  }
 }
 
 struct Coarse {
@@ -158,33 +190,44 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     std::vector<cv::Vec4i> hierarchy;
     cv::findContours(bin, contours, hierarchy, cv::RETR_CCOMP, cv::CHAIN_APPROX_NONE);
     std::vector<cv::Point> hull, outer_pts;
+    std::vector<int> hull_idx;
     for (size_t ci = 0; ci < contours.size(); ++ci) {
       const auto& c = contours[ci];
       if (c.size() < 8) continue;
       const bool hole = hierarchy[ci][3] >= 0;
       const double size_scale = hole ? ratio : 1.0;  // a hole's radius is the ring's inner radius
+      const double rmin_c = rmin * size_scale, rmax_c = rmax * size_scale;
+      // The bounding box bounds the hull's area from above and the fitted ellipse's semi-major axis
+      // from below (the hull's vertices are contour points on the fitted outline): most contours
+      // (noise, text, clutter) are dropped here, before the hull.
+      const cv::Rect box_c = cv::boundingRect(c);
+      if (static_cast<double>(box_c.width) * box_c.height < M_PI * rmin_c * rmin_c * 0.6) continue;
+      if (0.5 * std::max(box_c.width, box_c.height) > 1.3 * rmax_c * 1.15 + 2) continue;
       // The convex hull, not the contour: the blurred notch can open the ring into a C, whose
       // contour runs along both edges; its hull is still the outer ellipse.
-      cv::convexHull(c, hull);
+      cv::convexHull(c, hull_idx, false, false);
+      hull.clear();
+      for (int k : hull_idx) hull.push_back(c[k]);
       const double area = cv::contourArea(hull);
-      const double rmin_c = rmin * size_scale, rmax_c = rmax * size_scale;
       if (area < M_PI * rmin_c * rmin_c * 0.6 || area > M_PI * rmax_c * rmax_c * 1.3) continue;
-      outer_pts.clear();
-      for (const auto& p : c)
-        if (cv::pointPolygonTest(hull, cv::Point2f(p.x, p.y), true) > -0.51) outer_pts.push_back(p);
+      points_on_hull(c, hull_idx, 0.51, outer_pts);
       if (outer_pts.size() < 8) continue;
-      cv::RotatedRect box = cv::fitEllipse(outer_pts);
-      const double a = 0.5 * std::max(box.size.width, box.size.height);
-      const double b = 0.5 * std::min(box.size.width, box.size.height);
+      // The coarse ellipse from the hull's moments (a filled ellipse's second moments are a^2/4 and
+      // b^2/4 along its axes): O(hull size), where a least-squares fit to the contour points costs an
+      // SVD per contour. The refinement below re-measures every edge on the full-resolution image.
+      const cv::Moments mo = cv::moments(hull);
+      if (!(mo.m00 > 0)) continue;
+      const double cxx = mo.mu20 / mo.m00, cyy = mo.mu02 / mo.m00, cxy = mo.mu11 / mo.m00;
+      const double half_tr = 0.5 * (cxx + cyy), disc = std::sqrt(0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy);
+      const double a = 2 * std::sqrt(half_tr + disc);
+      const double b = 2 * std::sqrt(std::max(0.0, half_tr - disc));
       if (!(b > 0) || a < rmin_c || a > rmax_c * 1.15) continue;
       if (b / a < 0.2) continue;  // beyond ~78 deg of tilt
-      const double ell_area = M_PI * a * b;
-      if (area < 0.8 * ell_area || area > 1.2 * ell_area) continue;
       Ellipse e;
-      e.center = Eigen::Vector2d(box.center.x, box.center.y);
+      e.center = Eigen::Vector2d(mo.m10 / mo.m00, mo.m01 / mo.m00);
       e.semi_major = a;
       e.semi_minor = b;
-      e.angle = box.angle * M_PI / 180.0 + (box.size.height > box.size.width ? M_PI / 2 : 0.0);
+      e.angle = 0.5 * std::atan2(2 * cxy, cxx - cyy);
       double ss = 0;
       for (const auto& p : outer_pts) ss += std::pow(ellipse_distance(e, Eigen::Vector2d(p.x, p.y)), 2);
       if (std::sqrt(ss / outer_pts.size()) > 0.6 + 0.06 * a) continue;
@@ -200,20 +243,35 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     level = next;
   }
 
-  // --- refine each on the full-resolution image
+  // --- refine each on the full-resolution image, largest first: landmarks do not nest, so a
+  // candidate centred inside an accepted ring (the QR code's finder patterns and modules, the frame)
+  // is part of it and needs no refinement (the same outcome as the final "inside a larger ring" pass
+  // below, which still guards the order of refined sizes).
+  std::stable_sort(coarse.begin(), coarse.end(),
+                   [](const Coarse& a, const Coarse& b) { return a.e.semi_major > b.e.semi_major; });
   std::vector<RingCandidate> out;
   std::vector<double> vals;
   for (const Coarse& cc : coarse) {
     const Ellipse& e0 = cc.e;
+    // (The same ring seen at another level is still refined: the best-supported fit of it wins below.)
+    if (std::any_of(out.begin(), out.end(), [&](const RingCandidate& u) {
+          const bool same = (u.outer.center - e0.center).norm() < 0.3 * u.outer.semi_major &&
+                            std::abs(u.outer.semi_major / e0.semi_major - 1) < 0.3;
+          return !same && ellipse_distance(u.outer, e0.center) < 0;
+        })) {
+      reject(e0.center, "rings: inside a larger ring");
+      continue;
+    }
     const double r = 0.5 * (e0.semi_major + e0.semi_minor);
     const double width = (1.0 - ratio) * r;  // ring width, px
     // Outer edge: dark inside, search within about half the ring width.
     const double search = std::max(1.5, 0.45 * width);
-    std::vector<Eigen::Vector2d> pts = edge_points(gray, e0, true, search, 4.0);
     // The landmark's white margin gives the ring a clean outer edge all around.
     const int n_samples = edge_samples(e0);
-    if (pts.size() < 0.75 * n_samples) {
-      reject(e0.center, "rings: too few outer edge points (" + std::to_string(pts.size()) + " of " +
+    const int min_points = static_cast<int>(std::ceil(0.75 * n_samples));
+    std::vector<Eigen::Vector2d> pts = edge_points(gray, e0, true, search, 4.0, n_samples - min_points);
+    if (static_cast<int>(pts.size()) < min_points) {
+      reject(e0.center, "rings: too few outer edge points (fewer than " + std::to_string(min_points) + " of " +
                             std::to_string(n_samples) + " about a coarse ellipse of radius " +
                             std::to_string(static_cast<int>(std::lround(r))) + " px, level " + std::to_string(cc.level) + ")");
       continue;
@@ -223,6 +281,18 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     if (!outer || outer->points < 0.65 * n_samples) {
       reject(e0.center, "rings: outer edge is not an ellipse");
       continue;
+    }
+    // A first, looser radial-profile test on this fit, before the refinement passes below: most
+    // clutter that gets this far is a filled blob (the strict test on the refined ellipse follows).
+    {
+      band_stats(gray, *outer, outer->center, 0.5 * (1 + ratio) - 0.03, 0.97, vals);
+      const double ring0 = percentile(vals, 0.5);
+      band_stats(gray, *outer, outer->center, 0.58, 0.72, vals);
+      const double inner0 = percentile(vals, 0.5), inner_high0 = percentile(vals, 0.85);
+      if (inner0 - ring0 < 0.15 * std::max(20.0, inner_high0 - ring0)) {
+        reject(outer->center, "rings: no lighter band inside the ring (a disc or a blob)");
+        continue;
+      }
     }
     // Measure again about the fitted ellipse in a narrow window: the coarse ellipse can be a few
     // pixels off (a contour from a coarse level), and a wide window then takes stray steps.
