@@ -9,6 +9,9 @@
 namespace qrl::detect {
 namespace {
 
+// A ring with fewer of its outer edge samples in view than this is "partly out of view".
+constexpr double kFullyInView = 0.98;
+
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -122,6 +125,55 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       out.landmarks.push_back(std::move(lm));
       continue;
     }
+    // A ring partly out of view may have its orientation notch out of view too, and the brightest arc
+    // found instead labels the corners a quarter turn off (the pose then rotated about the normal).
+    // Unless the places of the notch under the other labellings are all in view, the code's read
+    // confirms the labels: it samples the module grid in the labels' orientation, with the finder
+    // patterns where the labels put them, so only the right labelling decodes. Such a ring gets
+    // corners and a pose only with the labelling that decodes, else it stays at the rings.
+    std::optional<internal::ReadResult> early_read;
+    const auto other_notch_places_in_view = [&] {
+      // Where the notch would be under the other 3 labellings (a quarter turn each): when all three
+      // are in the image (and not the brightest arc), the notch found is the only one.
+      const Eigen::Matrix3d H = internal::corner_homography(frame->corners_undistorted, g);
+      const double r_mid = 0.5 * (g.s(g.ring_inner_radius) + g.s(g.notch_outer_radius));
+      for (int k = 1; k < 4; ++k) {
+        const double a = k * M_PI / 2;
+        const Eigen::Vector3d x = H * Eigen::Vector3d(r_mid * std::cos(a), r_mid * std::sin(a), 1.0);
+        if (!(x.z() > 0)) return false;
+        const Eigen::Vector2d p = x.head<2>() / x.z();
+        if (!(p.x() >= 0 && p.y() >= 0 && p.x() <= gray.cols - 1 && p.y() <= gray.rows - 1)) return false;
+      }
+      return true;
+    };
+    if (ring.in_view < kFullyInView && !other_notch_places_in_view()) {
+      if (!options.decode) {
+        if (rejected) rejected->push_back({ring.center_px, "frame: ring partly out of view, labels unconfirmed without decoding"});
+        out.landmarks.push_back(std::move(lm));
+        continue;
+      }
+      t = Clock::now();
+      internal::FrameFit turned = *frame;
+      for (int k = 0; k < 4 && !early_read; ++k) {
+        for (int i = 0; i < 4; ++i) {
+          turned.corners_px[i] = frame->corners_px[(i + k) % 4];
+          turned.corners_undistorted[i] = frame->corners_undistorted[(i + k) % 4];
+          turned.corner_sigma_px[i] = frame->corner_sigma_px[(i + k) % 4];
+        }
+        const Eigen::Matrix3d Hk = internal::corner_homography(turned.corners_undistorted, g);
+        internal::ReadResult rr = internal::read_qr(gray, pinhole, Hk, ring, options);
+        if (!rr.text.empty()) {
+          early_read = std::move(rr);
+          *frame = turned;
+        }
+      }
+      out.timing.read += ms_since(t);
+      if (!early_read) {
+        if (rejected) rejected->push_back({ring.center_px, "frame: ring partly out of view and the code not read in any orientation: labels unconfirmed"});
+        out.landmarks.push_back(std::move(lm));
+        continue;
+      }
+    }
     lm.stage = Stage::Frame;
     for (int i = 0; i < 4; ++i) lm.corners_px[i] = camera.to_pixel(camera.distort(camera.to_normalised(frame->corners_px[i])));
     lm.notch_contrast = frame->notch_contrast;
@@ -207,7 +259,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
     if (options.decode) {
       t = Clock::now();
       const Eigen::Matrix3d H = internal::corner_homography(frame->corners_undistorted, g);
-      internal::ReadResult rr = internal::read_qr(gray, pinhole, H, ring, options);
+      internal::ReadResult rr = early_read ? std::move(*early_read) : internal::read_qr(gray, pinhole, H, ring, options);
       if (!rr.text.empty()) {
         lm.payload_text = rr.text;
         lm.qr_version = rr.version;

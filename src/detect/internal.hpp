@@ -41,6 +41,9 @@ struct RingCandidate {
   Eigen::Vector2d center_px = Eigen::Vector2d::Zero();  // perspective-corrected centre image
   double ink_level = 0, paper_level = 0;      // grey levels measured on the ring and next to it
   double score = 0;
+  // Share of the outer edge's samples inside the image (below 1: the ring runs out of view, close
+  // up; the orientation notch may then be out of view, and the frame's labels need the code's read).
+  double in_view = 1.0;
 };
 std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& options,
                                       std::vector<Rejected>* rejected);

@@ -44,23 +44,38 @@ int edge_samples(const Ellipse& e) {
   return std::clamp(static_cast<int>(2 * M_PI * 0.5 * (e.semi_major + e.semi_minor) / 1.5), 24, 256);
 }
 
-// Stops early (returning what it has) once more than `max_misses` samples found no edge.
+bool in_image(const cv::Mat& gray, const Eigen::Vector2d& q) {
+  return q.x() >= 0 && q.y() >= 0 && q.x() <= gray.cols - 1 && q.y() <= gray.rows - 1;
+}
+
+// A ring may run out of the image close up (its 28 cm span fills the view from about 0.55 m on the
+// paper camera, while the frame and the code inside still fit): the tests then count the samples in
+// view, of which there must be at least this share.
+constexpr double kMinInView = 0.6;
+
+// Sub-pixel points along the edge: `in_view` (optional) gets the number of samples whose search
+// segment lies inside the image; a sample outside is not a miss. Stops early (returning what it has)
+// once more than `max_misses` samples in view found no edge.
 std::vector<Eigen::Vector2d> edge_points(const cv::Mat& gray, const Ellipse& guess, bool dark_inside,
                                          double search_px, double min_strength,
-                                         int max_misses = std::numeric_limits<int>::max()) {
+                                         int max_misses = std::numeric_limits<int>::max(), int* in_view = nullptr) {
   const int n = edge_samples(guess);
   std::vector<Eigen::Vector2d> pts;
   pts.reserve(n);
+  int seen = 0;
   for (int i = 0; i < n; ++i) {
-    if (i - static_cast<int>(pts.size()) > max_misses) break;
+    if (seen - static_cast<int>(pts.size()) > max_misses) break;
     const double phi = 2 * M_PI * i / n;
     Eigen::Vector2d nrm;
     const Eigen::Vector2d p = ellipse_point(guess, phi, &nrm);
     const Eigen::Vector2d dir = dark_inside ? nrm : Eigen::Vector2d(-nrm);
+    if (!in_image(gray, p - search_px * dir) || !in_image(gray, p + search_px * dir)) continue;
+    ++seen;
     auto hit = find_edge(gray, p, dir, -search_px, search_px, 0.5);
     if (!hit || hit->strength < min_strength) continue;
     pts.push_back(p + hit->s * dir);
   }
+  if (in_view) *in_view = seen;
   return pts;
 }
 
@@ -100,7 +115,7 @@ double percentile(std::vector<double> v, double q) {
 
 // Fraction of the angles (rays from the centre) at which the ring band [0.88, 0.97] is darker than
 // ink + 0.45 C and the band [0.58, 0.72] inside it is lighter than the ring band by 0.3 C, with C the
-// candidate's contrast. Rays that leave the image count as disagreeing.
+// candidate's contrast, among the rays inside the image (0 when fewer than kMinInView of them are).
 double angular_agreement(const cv::Mat& gray, const Ellipse& e, double ratio, double ink, double contrast) {
   const double r = 0.5 * (e.semi_major + e.semi_minor);
   const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.0), 32, 360);
@@ -117,13 +132,15 @@ double angular_agreement(const cv::Mat& gray, const Ellipse& e, double ratio, do
     return sum / m;
   };
   const double ring_lo = std::max(0.5 * (1 + ratio), 0.88);
-  int good = 0;
+  int good = 0, seen = 0;
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector2d p = ellipse_point(e, 2 * M_PI * i / n);
+    if (!in_image(gray, e.center + 0.97 * (p - e.center))) continue;
+    ++seen;
     const double ring = mean_on_ray(p, ring_lo, 0.97), inside = mean_on_ray(p, 0.58, 0.72);
     if (ring < ink + 0.45 * contrast && inside > ring + 0.3 * contrast) ++good;
   }
-  return static_cast<double>(good) / n;
+  return seen < kMinInView * n ? 0.0 : static_cast<double>(good) / seen;
 }
 
 // The points of a closed contour that lie on its convex hull (within `tol` px of a hull edge). The
@@ -179,7 +196,9 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     const double f = std::ldexp(1.0, L);
     const double rmin = (L == 0) ? options.min_ring_radius_px : kLevelMinRadius;
     const bool top = std::min(level.cols, level.rows) / 2 < 2 * kLevelMaxRadius + 4;
-    const double rmax = top ? 0.5 * std::min(level.cols, level.rows) : kLevelMaxRadius;
+    // At the top level, anything up to the image's size: a ring whose hole still fits in the image
+    // (its outer edge may run out of view, close up) is found by the hole's contour.
+    const double rmax = top ? 0.5 * std::min(level.cols, level.rows) / ratio : kLevelMaxRadius;
     cv::Mat bin;
     const int block = 2 * static_cast<int>(std::ceil(rmax)) + 1;
     cv::adaptiveThreshold(level, bin, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV,
@@ -267,12 +286,15 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // Outer edge: dark inside, search within about half the ring width.
     const double search = std::max(1.5, 0.45 * width);
     // The landmark's white margin gives the ring a clean outer edge all around.
-    const int n_samples = edge_samples(e0);
-    const int min_points = static_cast<int>(std::ceil(0.75 * n_samples));
-    std::vector<Eigen::Vector2d> pts = edge_points(gray, e0, true, search, 4.0, n_samples - min_points);
-    if (static_cast<int>(pts.size()) < min_points) {
-      reject(e0.center, "rings: too few outer edge points (fewer than " + std::to_string(min_points) + " of " +
-                            std::to_string(n_samples) + " about a coarse ellipse of radius " +
+    // (Counted among the samples in view: a close ring may run out of the image.)
+    const int n_all = edge_samples(e0);
+    int n_samples = n_all;
+    std::vector<Eigen::Vector2d> pts =
+        edge_points(gray, e0, true, search, 4.0, n_all - static_cast<int>(std::ceil(0.75 * n_all)), &n_samples);
+    if (n_samples < kMinInView * n_all || pts.size() < 0.75 * n_samples) {
+      reject(e0.center, "rings: too few outer edge points (" + std::to_string(pts.size()) + " of " +
+                            std::to_string(n_samples) + " in view, " + std::to_string(n_all) +
+                            " in all, about a coarse ellipse of radius " +
                             std::to_string(static_cast<int>(std::lround(r))) + " px, level " + std::to_string(cc.level) + ")");
       continue;
     }
@@ -299,10 +321,11 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // A window that cuts into a blurred edge's derivative peak pulls the point towards the window's
     // centre, so repeat until the ellipse stops moving (the peak is then centred in the window).
     for (int pass = 0; pass < 4; ++pass) {
-      std::vector<Eigen::Vector2d> again = edge_points(gray, *outer, true, std::clamp(0.25 * width, 1.0, 2.5), 4.0);
+      std::vector<Eigen::Vector2d> again =
+          edge_points(gray, *outer, true, std::clamp(0.25 * width, 1.0, 2.5), 4.0, std::numeric_limits<int>::max(), &n_samples);
       std::vector<Eigen::Vector2d> again_inliers;
       auto refit = fit_ellipse(again, std::max(0.5, 0.05 * width), &again_inliers);
-      if (!refit || refit->points < 0.65 * n_samples) break;
+      if (!refit || n_samples < kMinInView * n_all || refit->points < 0.65 * n_samples) break;
       const double moved = (refit->center - outer->center).norm() + std::abs(refit->semi_major - outer->semi_major) +
                            std::abs(refit->semi_minor - outer->semi_minor);
       outer = refit;
@@ -310,6 +333,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       if (moved < 0.01) break;
     }
     rc.outer = *outer;
+    rc.in_view = static_cast<double>(n_samples) / std::max(1, edge_samples(rc.outer));
     // Radial profile: ring band dark, band inside it lighter (filled discs and blobs fail here).
     band_stats(gray, rc.outer, rc.outer.center, 0.5 * (1 + ratio) - 0.03, 0.97, vals);
     const double ring_level = percentile(vals, 0.5);

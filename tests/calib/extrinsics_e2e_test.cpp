@@ -1,6 +1,7 @@
 // Extrinsics by pure rotation end to end: rendered camera images of a landmark on a wall, taken from a
 // known robot_T_cam while the robot turns in place, through `qrlandmark calibrate extrinsics` (the
 // detector finds the target in every image) back to robot_T_cam.
+#include <fstream>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -90,7 +91,9 @@ struct Rig {
     cmd << " -o " << (dir / "ext.yaml").string() << " >" << (dir / "log.txt").string()
         << " 2>&1";
     const int status = std::system(cmd.str().c_str());
-    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << cmd.str();
+    std::ifstream log(dir / "log.txt");
+    const std::string log_text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << cmd.str() << "\n" << log_text;
     return read_extrinsics(dir / "ext.yaml");
   }
 };

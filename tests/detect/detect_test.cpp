@@ -240,6 +240,42 @@ TEST(Detect, CloseUpOverClutterIsFoundAndRead) {
   EXPECT_EQ(found, views);
 }
 
+// Closer than about 0.55 m the ring's 28 cm span no longer fits the paper camera's 480 rows: the
+// ring runs out of view at the top (where its orientation notch is) and bottom, while the frame and
+// the code still fit. The ring is found from its hole, the labels come from the code's read (only the
+// right quarter turn decodes), and the QR code's three finder patterns (each a square ring around a
+// square core) are not reported as landmarks 10x further away.
+TEST(Detect, CloseUpWithTheRingOutOfViewIsReadWithTheRightLabels) {
+  Scene s;
+  int views = 0, decoded = 0;
+  for (double dist : {0.47, 0.5, 0.53})
+    for (double yaw : {0.0, 25.0, 45.0}) {
+      qrl::imaging::RenderOptions opt;
+      opt.background = qrl::imaging::Background::Clutter;
+      opt.clutter_seed = 11 + views;
+      opt.defocus_sigma_px = 0.5;
+      opt.noise_sigma = 2;
+      opt.seed = 5 + views;
+      const auto r = s.render(dist, yaw, opt);
+      ++views;
+      const auto d = qrl::detect::detect(r.image, s.cam);
+      ASSERT_EQ(d.landmarks.size(), 1u) << dist << " m, yaw " << yaw;
+      const auto& lm = d.landmarks[0];
+      // Never a distant phantom: the one landmark is the close one.
+      EXPECT_LT(std::abs(lm.range_m - dist), 0.15 * dist) << dist << " m, yaw " << yaw;
+      if (lm.stage == qrl::detect::Stage::Rings) continue;
+      // Corners only with the right labels.
+      EXPECT_LT(max_corner_error(lm, r.truth[0]), 3.0) << dist << " m, yaw " << yaw;
+      if (lm.stage == qrl::detect::Stage::Decoded) {
+        ++decoded;
+        EXPECT_EQ(lm.payload_text, kObject);
+        ASSERT_TRUE(lm.pose.has_value());
+        EXPECT_LT((lm.pose->best.cam_T_landmark.translation() - r.truth[0].cam_T_landmark.translation()).norm(), 0.01);
+      }
+    }
+  EXPECT_GE(decoded, 7) << "of " << views;
+}
+
 // Frame 871 of `qrlandmark eval video` (2 m, yaw 12 deg, pitch 4 deg, clutter, colour, defocus 0.6 px,
 // noise 3, seed 872): the joint read handed zxing-cpp a module pattern on which it threw
 // std::out_of_range (BitSource::readBits), which escaped detect() and ended `locate` on the video.
