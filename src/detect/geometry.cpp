@@ -99,27 +99,78 @@ std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, 
   return EdgeHit{s0 + (best + offset) * step, best_d};
 }
 
-namespace {
-std::optional<Ellipse> direct_fit(const std::vector<Eigen::Vector2d>& pts) {
-  if (pts.size() < 6) return std::nullopt;
-  std::vector<cv::Point2f> cv_pts;
-  cv_pts.reserve(pts.size());
-  for (const auto& p : pts) cv_pts.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
-  cv::RotatedRect box = cv::fitEllipseDirect(cv_pts);
-  if (!(box.size.width > 0 && box.size.height > 0) || !std::isfinite(box.center.x)) return std::nullopt;
-  Ellipse e;
-  e.center = Eigen::Vector2d(box.center.x, box.center.y);
-  double a = box.size.width / 2.0, b = box.size.height / 2.0;
-  double ang = box.angle * M_PI / 180.0;
-  if (b > a) {
-    std::swap(a, b);
-    ang += M_PI / 2.0;
+std::optional<Ellipse> direct_ellipse_fit(const std::vector<Eigen::Vector2d>& pts) {
+  // Fitzgibbon, Pilu & Fisher's direct least-squares ellipse fit in the numerically stable form of
+  // Halir & Flusser (1998), on centred and scaled points. It is the algorithm of cv::fitEllipseDirect
+  // (tests/detect/geometry_test.cpp compares the two), without its float conversion and generic SVD,
+  // which took a quarter of the detector's time: here 3x3 scatter blocks and one 3x3 eigenproblem.
+  const std::size_t n = pts.size();
+  if (n < 6) return std::nullopt;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const auto& p : pts) mean += p;
+  mean /= static_cast<double>(n);
+  double ms = 0;
+  for (const auto& p : pts) ms += (p - mean).squaredNorm();
+  const double scale = std::sqrt(ms / static_cast<double>(n));
+  if (!(scale > 0)) return std::nullopt;
+  Eigen::Matrix3d S1 = Eigen::Matrix3d::Zero(), S2 = Eigen::Matrix3d::Zero(), S3 = Eigen::Matrix3d::Zero();
+  for (const auto& p : pts) {
+    const Eigen::Vector2d q = (p - mean) / scale;
+    const Eigen::Vector3d d1(q.x() * q.x(), q.x() * q.y(), q.y() * q.y()), d2(q.x(), q.y(), 1.0);
+    S1.noalias() += d1 * d1.transpose();
+    S2.noalias() += d1 * d2.transpose();
+    S3.noalias() += d2 * d2.transpose();
   }
-  e.semi_major = a;
-  e.semi_minor = b;
-  e.angle = std::remainder(ang, M_PI);
+  const Eigen::FullPivLU<Eigen::Matrix3d> lu3(S3);
+  if (!lu3.isInvertible()) return std::nullopt;
+  const Eigen::Matrix3d T = -lu3.solve(S2.transpose());
+  const Eigen::Matrix3d M0 = S1 + S2 * T;
+  Eigen::Matrix3d M;  // C1^-1 M0 with C1 the constraint 4ac - b^2 = 1
+  M.row(0) = M0.row(2) / 2;
+  M.row(1) = -M0.row(1);
+  M.row(2) = M0.row(0) / 2;
+  const Eigen::EigenSolver<Eigen::Matrix3d> es(M);
+  if (es.info() != Eigen::Success) return std::nullopt;
+  int best = -1;
+  double best_cond = 0;
+  Eigen::Vector3d a1;
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Vector3d v = es.eigenvectors().col(k).real();
+    const double cond = 4 * v(0) * v(2) - v(1) * v(1);
+    if (cond > best_cond) {
+      best_cond = cond;
+      best = k;
+      a1 = v;
+    }
+  }
+  if (best < 0) return std::nullopt;
+  const Eigen::Vector3d a2 = T * a1;
+  // Conic A x^2 + B x y + C y^2 + D x + E y + F = 0 in the normalised coordinates.
+  const double A = a1(0), B = a1(1), C = a1(2), D = a2(0), E = a2(1), F = a2(2);
+  Eigen::Matrix2d Q;
+  Q << 2 * A, B, B, 2 * C;
+  const Eigen::Vector2d c = Q.fullPivLu().solve(Eigen::Vector2d(-D, -E));
+  const double Fc = A * c.x() * c.x() + B * c.x() * c.y() + C * c.y() * c.y() + D * c.x() + E * c.y() + F;
+  Eigen::Matrix2d Mq;
+  Mq << A, B / 2, B / 2, C;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eq(Mq);
+  const double l0 = eq.eigenvalues()(0), l1 = eq.eigenvalues()(1);  // ascending
+  if (!(l0 * Fc < 0 && l1 * Fc < 0)) return std::nullopt;  // not an ellipse
+  // Semi-axis^2 = -Fc / lambda: the major axis belongs to the eigenvalue of smaller magnitude.
+  const int major = std::abs(l0) <= std::abs(l1) ? 0 : 1;
+  const double la = eq.eigenvalues()(major), lb = eq.eigenvalues()(1 - major);
+  const Eigen::Vector2d axis = eq.eigenvectors().col(major);
+  Ellipse e;
+  e.center = mean + scale * c;
+  e.semi_major = scale * std::sqrt(-Fc / la);
+  e.semi_minor = scale * std::sqrt(-Fc / lb);
+  e.angle = std::remainder(std::atan2(axis.y(), axis.x()), M_PI);
+  if (!std::isfinite(e.center.x()) || !std::isfinite(e.center.y())) return std::nullopt;
   return e;
 }
+
+namespace {
+std::optional<Ellipse> direct_fit(const std::vector<Eigen::Vector2d>& pts) { return direct_ellipse_fit(pts); }
 }  // namespace
 
 std::optional<Ellipse> fit_ellipse(std::vector<Eigen::Vector2d>& points, double max_residual_px,

@@ -17,6 +17,8 @@ double sample(const cv::Mat& gray, double u, double v);
 // A fitted conic: points x (homogeneous) on it satisfy x^T C x = 0.
 Eigen::Matrix3d ellipse_conic(const Ellipse& e);
 // Ellipse from a least-squares fit of sub-pixel points (direct fit), with outlier rejection.
+// The direct least-squares ellipse of the points (at least 6), no outlier handling.
+std::optional<Ellipse> direct_ellipse_fit(const std::vector<Eigen::Vector2d>& points);
 std::optional<Ellipse> fit_ellipse(std::vector<Eigen::Vector2d>& points, double max_residual_px,
                                    std::vector<Eigen::Vector2d>* inliers = nullptr);
 // Point on the ellipse at parameter angle phi, and its outward unit normal.

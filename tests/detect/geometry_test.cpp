@@ -1,0 +1,77 @@
+// The detector's own direct ellipse fit (src/detect/geometry.cpp) against OpenCV's
+// cv::fitEllipseDirect, the same algorithm (Fitzgibbon et al.), on noisy arcs and whole ellipses.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "../../src/detect/internal.hpp"
+
+namespace qrl::detect::internal {
+namespace {
+
+TEST(DirectEllipseFit, AgreesWithOpenCvOnNoisyArcs) {
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> U(0, 1);
+  std::normal_distribution<double> N(0, 1);
+  double ours_arc_error = 0, cv_arc_error = 0, ours_whole_error = 0, cv_whole_error = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const double a = 3 + 250 * U(rng), b = a * (0.2 + 0.8 * U(rng)), th = M_PI * U(rng);
+    const Eigen::Vector2d c(640 * U(rng), 480 * U(rng));
+    const double arc = trial % 2 ? 2 * M_PI : M_PI * (1.0 + U(rng));  // whole, or 180-360 deg
+    const int n = 12 + static_cast<int>(200 * U(rng));
+    const double noise = 0.3 * U(rng);
+    std::vector<Eigen::Vector2d> pts;
+    std::vector<cv::Point2f> cv_pts;
+    for (int i = 0; i < n; ++i) {
+      const double t = arc * i / n;
+      const Eigen::Vector2d q(a * std::cos(t), b * std::sin(t));
+      const Eigen::Vector2d p = c + Eigen::Rotation2Dd(th) * q + noise * Eigen::Vector2d(N(rng), N(rng));
+      pts.push_back(p);
+      cv_pts.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+    }
+    const auto e = direct_ellipse_fit(pts);
+    ASSERT_TRUE(e.has_value()) << trial;
+    // Against the truth: a noisy arc's fit is close.
+    EXPECT_LT((e->center - c).norm(), 0.05 * a + 0.5) << trial;
+    EXPECT_NEAR(e->semi_major, a, 0.05 * a + 0.5) << trial;
+    const cv::RotatedRect box = cv::fitEllipseDirect(cv_pts);
+    const double ca = 0.5 * std::max(box.size.width, box.size.height), cb = 0.5 * std::min(box.size.width, box.size.height);
+    if (arc < 2 * M_PI) {
+      // On a partial arc the two implementations differ in their numerics (by up to ~0.3 px here):
+      // ours must be at least as close to the truth on average.
+      ours_arc_error += (e->center - c).norm();
+      cv_arc_error += std::hypot(box.center.x - c.x(), box.center.y - c.y());
+      continue;
+    }
+    // On a whole ellipse nearly the same estimate (OpenCV's variant differs by up to ~0.04% of the
+    // axes): within half the points' noise plus 0.1% of the size.
+    const double tol = 0.5 * noise + 1e-3 * a + 2e-3;
+    EXPECT_NEAR(e->center.x(), box.center.x, tol) << trial;
+    EXPECT_NEAR(e->center.y(), box.center.y, tol) << trial;
+    EXPECT_NEAR(e->semi_major, ca, tol) << trial;
+    EXPECT_NEAR(e->semi_minor, cb, tol) << trial;
+    ours_whole_error += (e->center - c).norm();
+    cv_whole_error += std::hypot(box.center.x - c.x(), box.center.y - c.y());
+    if (b < 0.9 * a) {  // the axis direction, where there is one
+      const double cv_angle = box.angle * M_PI / 180.0 + (box.size.height > box.size.width ? M_PI / 2 : 0.0);
+      EXPECT_LT(std::abs(std::remainder(e->angle - cv_angle, M_PI)), 2e-3 + noise / (a - b)) << trial;
+    }
+  }
+  EXPECT_LE(ours_arc_error, 1.02 * cv_arc_error);
+  EXPECT_LE(ours_whole_error, 1.02 * cv_whole_error);
+}
+
+TEST(DirectEllipseFit, RefusesTooFewOrDegeneratePoints) {
+  std::vector<Eigen::Vector2d> five{{0, 0}, {1, 0}, {0, 1}, {1, 1}, {2, 3}};
+  EXPECT_FALSE(direct_ellipse_fit(five).has_value());
+  std::vector<Eigen::Vector2d> line;
+  for (int i = 0; i < 20; ++i) line.emplace_back(i, 2.0 * i + 1);
+  EXPECT_FALSE(direct_ellipse_fit(line).has_value());
+  std::vector<Eigen::Vector2d> same(10, Eigen::Vector2d(3, 4));
+  EXPECT_FALSE(direct_ellipse_fit(same).has_value());
+}
+
+}  // namespace
+}  // namespace qrl::detect::internal
