@@ -263,21 +263,18 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   }
 
   // --- refine each on the full-resolution image, largest first: landmarks do not nest, so a
-  // candidate centred inside an accepted ring (the QR code's finder patterns and modules, the frame)
-  // is part of it and needs no refinement (the same outcome as the final "inside a larger ring" pass
-  // below, which still guards the order of refined sizes).
+  // candidate centred inside an accepted ring (the QR code's finder patterns and modules, the frame,
+  // the same ring seen at another pyramid level: the refinement converges to the same ellipse from
+  // either start) is part of it and needs no refinement (the final passes below still merge and
+  // order what was refined).
   std::stable_sort(coarse.begin(), coarse.end(),
                    [](const Coarse& a, const Coarse& b) { return a.e.semi_major > b.e.semi_major; });
   std::vector<RingCandidate> out;
   std::vector<double> vals;
   for (const Coarse& cc : coarse) {
     const Ellipse& e0 = cc.e;
-    // (The same ring seen at another level is still refined: the best-supported fit of it wins below.)
-    if (std::any_of(out.begin(), out.end(), [&](const RingCandidate& u) {
-          const bool same = (u.outer.center - e0.center).norm() < 0.3 * u.outer.semi_major &&
-                            std::abs(u.outer.semi_major / e0.semi_major - 1) < 0.3;
-          return !same && ellipse_distance(u.outer, e0.center) < 0;
-        })) {
+    if (std::any_of(out.begin(), out.end(),
+                    [&](const RingCandidate& u) { return ellipse_distance(u.outer, e0.center) < 0; })) {
       reject(e0.center, "rings: inside a larger ring");
       continue;
     }
