@@ -271,6 +271,15 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
                    [](const Coarse& a, const Coarse& b) { return a.e.semi_major > b.e.semi_major; });
   std::vector<RingCandidate> out;
   std::vector<double> vals;
+  // The band inside the ring (0.58-0.72 of the outer radius) lighter than the ring band by at least
+  // `share` of the contrast (at least 20 levels).
+  const auto lighter_band_inside = [&](const Ellipse& e, double share) {
+    band_stats(gray, e, e.center, 0.5 * (1 + ratio) - 0.03, 0.97, vals);
+    const double ring0 = percentile(vals, 0.5);
+    band_stats(gray, e, e.center, 0.58, 0.72, vals);
+    const double inner0 = percentile(vals, 0.5), inner_high0 = percentile(vals, 0.85);
+    return inner0 - ring0 >= share * std::max(20.0, inner_high0 - ring0);
+  };
   for (const Coarse& cc : coarse) {
     const Ellipse& e0 = cc.e;
     if (std::any_of(out.begin(), out.end(),
@@ -280,6 +289,12 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     }
     const double r = 0.5 * (e0.semi_major + e0.semi_minor);
     const double width = (1.0 - ratio) * r;  // ring width, px
+    // Filled blobs (most of the clutter's candidates) fail even on the coarse ellipse: a coarse
+    // ellipse 10% off still has a ring's white band inside its ring band, a blob has none.
+    if (!lighter_band_inside(e0, 0.05)) {
+      reject(e0.center, "rings: no lighter band inside the ring (a disc or a blob)");
+      continue;
+    }
     // Outer edge: dark inside, search within about half the ring width.
     const double search = std::max(1.5, 0.45 * width);
     // The landmark's white margin gives the ring a clean outer edge all around.
@@ -303,15 +318,9 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     }
     // A first, looser radial-profile test on this fit, before the refinement passes below: most
     // clutter that gets this far is a filled blob (the strict test on the refined ellipse follows).
-    {
-      band_stats(gray, *outer, outer->center, 0.5 * (1 + ratio) - 0.03, 0.97, vals);
-      const double ring0 = percentile(vals, 0.5);
-      band_stats(gray, *outer, outer->center, 0.58, 0.72, vals);
-      const double inner0 = percentile(vals, 0.5), inner_high0 = percentile(vals, 0.85);
-      if (inner0 - ring0 < 0.15 * std::max(20.0, inner_high0 - ring0)) {
-        reject(outer->center, "rings: no lighter band inside the ring (a disc or a blob)");
-        continue;
-      }
+    if (!lighter_band_inside(*outer, 0.15)) {
+      reject(outer->center, "rings: no lighter band inside the ring (a disc or a blob)");
+      continue;
     }
     // Measure again about the fitted ellipse in a narrow window: the coarse ellipse can be a few
     // pixels off (a contour from a coarse level), and a wide window then takes stray steps.
