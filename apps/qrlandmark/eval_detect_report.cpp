@@ -405,8 +405,10 @@ Report write_report(const std::filesystem::path& dir, const Plan& plan, const st
       if (q >= want) ++met;
       if (q < worst) worst = q, worst_name = plan.series[si].name;
     }
-    md << "- " << what << " >= " << want << "x: " << (n > 0 && met == n ? "**met**" : "**not met**") << " in " << met
-       << " of " << n << " series (worst " << (n ? fixed(worst, 2) : "-") << " in " << worst_name << ")\n";
+    // "met in 14 of 20 series": the count is of the series that meet it (it read "not met in 14 of
+    // 20", as if 14 had failed).
+    md << "- " << what << " >= " << want << "x: " << (n > 0 && met == n ? "**met**" : "**not met**") << ": met in "
+       << met << " of " << n << " series (worst " << (n ? fixed(worst, 2) : "-") << " in " << worst_name << ")\n";
   };
   if (apriltag) {
     ratio_target(kRings, kD1, 1.5, 90, "rings range / AprilTag d1 range");

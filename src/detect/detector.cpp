@@ -11,6 +11,10 @@ namespace {
 
 // A ring with fewer of its outer edge samples in view than this is "partly out of view".
 constexpr double kFullyInView = 0.98;
+// A notch whose second-brightest arc (60 deg or more away) reaches this share of its contrast is not
+// unique (true rings in a 300-scene dump: at most 0.42 below 150 px radius; QR finder patterns 0.86-1).
+constexpr double kMaxSecondNotch = 0.6;
+constexpr double kPhantomMinRange = 2.0;  // m, see unique_notch below
 
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) {
@@ -146,9 +150,20 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       }
       return true;
     };
-    if (ring.in_view < kFullyInView && !other_notch_places_in_view()) {
+    // A notch that is not the only bright arc of the ring's inner half (the second brightest, 60 deg
+    // or more away, at least 0.6 of it) does not fix the labels either: only the code's read can.
+    // Fully in view and not read in any orientation, such a "ring" is a QR code's finder pattern
+    // (a square ring around a square core, with a light diagonal in every quadrant) seen close up
+    // inside a landmark whose own ring is out of view: it is dropped, not reported 10x further away.
+    // Only for candidates that claim 2 m or more: a finder pattern (7 modules of a 110 mm code) seen
+    // from 0.3 m or more, where the frame still fits the view, claims 2.7 m or more; and large rings
+    // close up can show a second bright arc where a strongly tilted ring's fit grazes the white band
+    // (2 of 600 dump scenes at 0.63-0.66 m, yaw 60 deg, frames right) and keep their notch's labels.
+    const bool unique_notch = lm.range_m < kPhantomMinRange ||
+                              frame->notch_second_contrast < kMaxSecondNotch * frame->notch_contrast;
+    if ((ring.in_view < kFullyInView && !other_notch_places_in_view()) || !unique_notch) {
       if (!options.decode) {
-        if (rejected) rejected->push_back({ring.center_px, "frame: ring partly out of view, labels unconfirmed without decoding"});
+        if (rejected) rejected->push_back({ring.center_px, "frame: orientation notch out of view or not unique, labels unconfirmed without decoding"});
         out.landmarks.push_back(std::move(lm));
         continue;
       }
@@ -169,6 +184,10 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       }
       out.timing.read += ms_since(t);
       if (!early_read) {
+        if (ring.in_view >= kFullyInView && !unique_notch) {
+          if (rejected) rejected->push_back({ring.center_px, "rings: no unique orientation notch and no code read (a QR finder pattern)"});
+          continue;
+        }
         if (rejected) rejected->push_back({ring.center_px, "frame: ring partly out of view and the code not read in any orientation: labels unconfirmed"});
         out.landmarks.push_back(std::move(lm));
         continue;

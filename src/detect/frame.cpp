@@ -167,6 +167,7 @@ struct Notch {
   double psi = 0;        // angle in the ring's circle space (see affine_of)
   Eigen::Vector2d px = Eigen::Vector2d::Zero();  // image point of the notch's middle
   double contrast = 0;   // (notch arc - median of the ring) / (paper - ink)
+  double second_contrast = 0;  // the same for the brightest arc at least 60 deg from the notch
 };
 
 // The affine map of the unit circle onto the outer ellipse.
@@ -203,10 +204,21 @@ Notch find_notch(const cv::Mat& gray, const RingCandidate& ring, const marker::G
   }
   std::array<double, kSteps> sorted = prof;
   std::nth_element(sorted.begin(), sorted.begin() + kSteps / 2, sorted.end());
+  // The brightest arc at least 60 deg away from the notch: the ring's inner half is ink there.
+  double second_sum = -1;
+  for (int i = 0; i < kSteps; ++i) {
+    const int dist = std::min((i - best + kSteps) % kSteps, (best - i + kSteps) % kSteps);
+    if (dist < kSteps / 6) continue;
+    double sum = 0;
+    for (int k = -half; k <= half; ++k) sum += prof[(i + k + kSteps) % kSteps];
+    second_sum = std::max(second_sum, sum);
+  }
   Notch n;
   n.psi = 2 * M_PI * best / kSteps;
   n.px = e.center + rho * A * Eigen::Vector2d(std::cos(n.psi), std::sin(n.psi));
   n.contrast = (best_sum / (2 * half + 1) - sorted[kSteps / 2]) / std::max(1.0, ring.paper_level - ring.ink_level);
+  n.second_contrast =
+      (second_sum / (2 * half + 1) - sorted[kSteps / 2]) / std::max(1.0, ring.paper_level - ring.ink_level);
   return n;
 }
 
@@ -334,6 +346,7 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
     }
   }
   fit.notch_contrast = notch.contrast;
+  fit.notch_second_contrast = notch.second_contrast;
   for (int i = 0; i < 4; ++i) {
     fit.corners_undistorted[i] = c[(i + kbest) % 4];
     fit.corner_sigma_px[i] = csig[(i + kbest) % 4];

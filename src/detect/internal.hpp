@@ -61,6 +61,10 @@ struct FrameFit {
   std::array<double, 4> corner_sigma_px{};               // from the line fits
   double line_rms_px = 0;
   double notch_contrast = 0;
+  // The brightest arc of the ring's inner half at least 60 deg from the notch, the same measure: a
+  // ring's is ink (about 0); a QR finder pattern's (a square ring, no notch) is another bright
+  // diagonal, as bright as the "notch".
+  double notch_second_contrast = 0;
   int edge_points = 0;
 };
 std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& camera, const RingCandidate& ring,

@@ -276,6 +276,32 @@ TEST(Detect, CloseUpWithTheRingOutOfViewIsReadWithTheRightLabels) {
   EXPECT_GE(decoded, 7) << "of " << views;
 }
 
+// Closer still (0.38-0.45 m) neither the ring nor its hole fits the 480 rows. The landmark may then go
+// unreported, but nothing else may be: a finder pattern of its code has the radial profile of a ring
+// along its sides and would claim a landmark 6-8 m away (it has no unique notch: a light diagonal in
+// every quadrant, and its code is never read).
+TEST(Detect, AtArmsLengthNoFinderPatternPassesAsALandmark) {
+  Scene s;
+  int views = 0, phantoms = 0;
+  for (double dist : {0.38, 0.42, 0.45})
+    for (double yaw : {0.0, 20.0, 40.0}) {
+      qrl::imaging::RenderOptions opt;
+      opt.background = qrl::imaging::Background::Clutter;
+      opt.clutter_seed = 31 + views;
+      opt.defocus_sigma_px = 0.5;
+      opt.noise_sigma = 2;
+      opt.seed = 9 + views;
+      const auto r = s.render(dist, yaw, opt);
+      ++views;
+      for (const auto& lm : qrl::detect::detect(r.image, s.cam).landmarks) {
+        if (std::abs(lm.range_m - dist) < 0.15 * dist) continue;
+        ++phantoms;
+        ADD_FAILURE() << dist << " m, yaw " << yaw << ": a landmark at " << lm.range_m << " m";
+      }
+    }
+  EXPECT_EQ(phantoms, 0) << "in " << views << " views";
+}
+
 // Frame 871 of `qrlandmark eval video` (2 m, yaw 12 deg, pitch 4 deg, clutter, colour, defocus 0.6 px,
 // noise 3, seed 872): the joint read handed zxing-cpp a module pattern on which it threw
 // std::out_of_range (BitSource::readBits), which escaped detect() and ended `locate` on the video.
