@@ -145,8 +145,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         const double a = k * M_PI / 2;
         const Eigen::Vector3d x = H * Eigen::Vector3d(r_mid * std::cos(a), r_mid * std::sin(a), 1.0);
         if (!(x.z() > 0)) return false;
-        const Eigen::Vector2d p = x.head<2>() / x.z();
-        if (!(p.x() >= 0 && p.y() >= 0 && p.x() <= gray.cols - 1 && p.y() <= gray.rows - 1)) return false;
+        if (!internal::in_image(gray, x.head<2>() / x.z())) return false;
       }
       return true;
     };

@@ -192,26 +192,18 @@ Notch find_notch(const cv::Mat& gray, const RingCandidate& ring, const marker::G
     prof[i] = std::isnan(v) ? ring.ink_level : v;
   }
   const int half = std::max(1, static_cast<int>(std::lround(0.7 * g.notch_half_angle / (2 * M_PI) * kSteps)));
-  int best = 0;
-  double best_sum = -1;
-  for (int i = 0; i < kSteps; ++i) {
-    double sum = 0;
-    for (int k = -half; k <= half; ++k) sum += prof[(i + k + kSteps) % kSteps];
-    if (sum > best_sum) {
-      best_sum = sum;
-      best = i;
-    }
-  }
+  std::array<double, kSteps> arc{};  // sum over the notch's width centred at each step
+  for (int i = 0; i < kSteps; ++i)
+    for (int k = -half; k <= half; ++k) arc[i] += prof[(i + k + kSteps) % kSteps];
+  const int best = static_cast<int>(std::max_element(arc.begin(), arc.end()) - arc.begin());
+  const double best_sum = arc[best];
   std::array<double, kSteps> sorted = prof;
   std::nth_element(sorted.begin(), sorted.begin() + kSteps / 2, sorted.end());
   // The brightest arc at least 60 deg away from the notch: the ring's inner half is ink there.
   double second_sum = -1;
   for (int i = 0; i < kSteps; ++i) {
     const int dist = std::min((i - best + kSteps) % kSteps, (best - i + kSteps) % kSteps);
-    if (dist < kSteps / 6) continue;
-    double sum = 0;
-    for (int k = -half; k <= half; ++k) sum += prof[(i + k + kSteps) % kSteps];
-    second_sum = std::max(second_sum, sum);
+    if (dist >= kSteps / 6) second_sum = std::max(second_sum, arc[i]);
   }
   Notch n;
   n.psi = 2 * M_PI * best / kSteps;

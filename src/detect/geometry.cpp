@@ -169,16 +169,12 @@ std::optional<Ellipse> direct_ellipse_fit(const std::vector<Eigen::Vector2d>& pt
   return e;
 }
 
-namespace {
-std::optional<Ellipse> direct_fit(const std::vector<Eigen::Vector2d>& pts) { return direct_ellipse_fit(pts); }
-}  // namespace
-
 std::optional<Ellipse> fit_ellipse(std::vector<Eigen::Vector2d>& points, double max_residual_px,
                                    std::vector<Eigen::Vector2d>* inliers) {
   std::vector<Eigen::Vector2d> cur = points;
   std::optional<Ellipse> e;
   for (int iter = 0; iter < 4; ++iter) {
-    e = direct_fit(cur);
+    e = direct_ellipse_fit(cur);
     if (!e) return std::nullopt;
     // Residuals against the fit; robust scale from the median.
     std::vector<double> r;
@@ -195,7 +191,7 @@ std::optional<Ellipse> fit_ellipse(std::vector<Eigen::Vector2d>& points, double 
     if (next.size() == cur.size()) break;
     cur.swap(next);
   }
-  e = direct_fit(cur);
+  e = direct_ellipse_fit(cur);
   if (!e) return std::nullopt;
   double ss = 0;
   for (const auto& p : cur) ss += std::pow(ellipse_distance(*e, p), 2);

@@ -13,12 +13,16 @@ namespace qrl::detect::internal {
 
 // Bilinear sample of an 8-bit grey image at a sub-pixel position (OpenCV convention); NaN outside.
 double sample(const cv::Mat& gray, double u, double v);
+// Whether a sub-pixel position lies inside the image (where `sample` is defined).
+inline bool in_image(const cv::Mat& gray, const Eigen::Vector2d& q) {
+  return q.x() >= 0 && q.y() >= 0 && q.x() <= gray.cols - 1 && q.y() <= gray.rows - 1;
+}
 
 // A fitted conic: points x (homogeneous) on it satisfy x^T C x = 0.
 Eigen::Matrix3d ellipse_conic(const Ellipse& e);
-// Ellipse from a least-squares fit of sub-pixel points (direct fit), with outlier rejection.
 // The direct least-squares ellipse of the points (at least 6), no outlier handling.
 std::optional<Ellipse> direct_ellipse_fit(const std::vector<Eigen::Vector2d>& points);
+// Ellipse from a least-squares fit of sub-pixel points (direct fit), with outlier rejection.
 std::optional<Ellipse> fit_ellipse(std::vector<Eigen::Vector2d>& points, double max_residual_px,
                                    std::vector<Eigen::Vector2d>* inliers = nullptr);
 // Point on the ellipse at parameter angle phi, and its outward unit normal.

@@ -44,10 +44,6 @@ int edge_samples(const Ellipse& e) {
   return std::clamp(static_cast<int>(2 * M_PI * 0.5 * (e.semi_major + e.semi_minor) / 1.5), 24, 256);
 }
 
-bool in_image(const cv::Mat& gray, const Eigen::Vector2d& q) {
-  return q.x() >= 0 && q.y() >= 0 && q.x() <= gray.cols - 1 && q.y() <= gray.rows - 1;
-}
-
 // A ring may run out of the image close up (its 28 cm span fills the view from about 0.55 m on the
 // paper camera, while the frame and the code inside still fit): the tests then count the samples in
 // view, of which there must be at least this share.

@@ -35,6 +35,17 @@ double max_corner_error(const qrl::detect::Landmark& lm, const qrl::imaging::Lan
   return e;
 }
 
+// A close view over clutter, slightly defocused and noisy (the close-up tests' scenes).
+qrl::imaging::RenderOptions close_view_options(std::uint64_t clutter_seed, std::uint64_t noise_seed) {
+  qrl::imaging::RenderOptions opt;
+  opt.background = qrl::imaging::Background::Clutter;
+  opt.clutter_seed = clutter_seed;
+  opt.defocus_sigma_px = 0.5;
+  opt.noise_sigma = 2;
+  opt.seed = noise_seed;
+  return opt;
+}
+
 }  // namespace
 
 TEST(Detect, HeadOnAtOneMetreIsDecodedWithExactCorners) {
@@ -250,13 +261,7 @@ TEST(Detect, CloseUpWithTheRingOutOfViewIsReadWithTheRightLabels) {
   int views = 0, decoded = 0;
   for (double dist : {0.47, 0.5, 0.53})
     for (double yaw : {0.0, 25.0, 45.0}) {
-      qrl::imaging::RenderOptions opt;
-      opt.background = qrl::imaging::Background::Clutter;
-      opt.clutter_seed = 11 + views;
-      opt.defocus_sigma_px = 0.5;
-      opt.noise_sigma = 2;
-      opt.seed = 5 + views;
-      const auto r = s.render(dist, yaw, opt);
+      const auto r = s.render(dist, yaw, close_view_options(11 + views, 5 + views));
       ++views;
       const auto d = qrl::detect::detect(r.image, s.cam);
       ASSERT_EQ(d.landmarks.size(), 1u) << dist << " m, yaw " << yaw;
@@ -285,13 +290,7 @@ TEST(Detect, AtArmsLengthNoFinderPatternPassesAsALandmark) {
   int views = 0, phantoms = 0;
   for (double dist : {0.38, 0.42, 0.45})
     for (double yaw : {0.0, 20.0, 40.0}) {
-      qrl::imaging::RenderOptions opt;
-      opt.background = qrl::imaging::Background::Clutter;
-      opt.clutter_seed = 31 + views;
-      opt.defocus_sigma_px = 0.5;
-      opt.noise_sigma = 2;
-      opt.seed = 9 + views;
-      const auto r = s.render(dist, yaw, opt);
+      const auto r = s.render(dist, yaw, close_view_options(31 + views, 9 + views));
       ++views;
       for (const auto& lm : qrl::detect::detect(r.image, s.cam).landmarks) {
         if (std::abs(lm.range_m - dist) < 0.15 * dist) continue;
