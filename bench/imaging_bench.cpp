@@ -42,4 +42,29 @@ BENCHMARK(BM_Render)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime();
 
+// The closed loop's frames (sim::Options::default_render: 2-4 samples per axis, defocus 0.4 px,
+// noise 2, linear motion blur) at the distances of an approach; state.range(0) in cm.
+void BM_RenderServo(benchmark::State& state) {
+  cv::setNumThreads(0);
+  const marker::Pattern pattern(kPayload);
+  const camera::Camera cam = camera::paper_camera();
+  const double distance = static_cast<double>(state.range(0)) / 100.0;
+  const imaging::SceneLandmark lm{
+      &pattern, imaging::view_pose(distance, deg2rad(20), deg2rad(3), deg2rad(1), {15.0, -6.0})};
+  imaging::RenderOptions o;
+  o.noise_sigma = 2.0;
+  o.defocus_sigma_px = 0.4;
+  o.min_samples_per_axis = 2;
+  o.max_samples_per_axis = 4;
+  o.motion_blur_px = 1.5;
+  o.motion_blur_angle_rad = 0.3;
+  std::uint64_t seed = 0;
+  for (auto _ : state) {
+    o.seed = ++seed;
+    benchmark::DoNotOptimize(imaging::render(cam, lm, o).image.data);
+  }
+  state.SetLabel(std::to_string(distance).substr(0, 4) + " m");
+}
+BENCHMARK(BM_RenderServo)->Arg(60)->Arg(100)->Arg(200)->Arg(400)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
+
 }  // namespace

@@ -107,6 +107,19 @@ Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> lan
 Rendered render(const camera::Camera& camera, const SceneLandmark& landmark,
                 const RenderOptions& options = {});
 
+// The same in two steps, for a camera that holds still: the scene through the optics (float
+// levels 0..255 after the illumination, the blurs, vignette and gain) and then the sensor (noise
+// from options.seed, 8 bits, JPEG). read_out(expose(c, l, o), o) is render(c, l, o); a still
+// camera's frames are one exposure read out with fresh seeds. read_out throws qrl::Error for an
+// empty exposure or one whose channels do not match options.color.
+struct Exposure {
+  cv::Mat levels;                    // CV_32FC1, or CV_32FC3 (BGR)
+  std::vector<LandmarkTruth> truth;
+};
+Exposure expose(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
+                const RenderOptions& options = {});
+Rendered read_out(const Exposure& exposure, const RenderOptions& options = {});
+
 // Ground truth alone (no image): corners and centre projected with distortion.
 LandmarkTruth ground_truth(const camera::Camera& camera, const SceneLandmark& landmark);
 

@@ -120,7 +120,7 @@ void add_noise(cv::Mat& image, const RenderOptions& o) {
 
 }  // namespace
 
-void apply_effects(cv::Mat& image, const camera::Camera& camera, const RenderOptions& o) {
+void apply_optics(cv::Mat& image, const camera::Camera& camera, const RenderOptions& o, const cv::Rect& blur_region) {
   const double w = camera.width, h = camera.height;
   const double uc = (w - 1) / 2, vc = (h - 1) / 2;
   // Scene: uneven illumination.
@@ -128,14 +128,25 @@ void apply_effects(cv::Mat& image, const camera::Camera& camera, const RenderOpt
     const double gx = o.illumination_gradient.x(), gy = o.illumination_gradient.y();
     scale_pixels(image, [&](int u, int v) { return 1.0 + gx * (u - uc) / w + gy * (v - vc) / h; });
   }
-  // Optics: defocus, then motion over the exposure.
+  // Optics: defocus, then motion over the exposure. On a flat surround only the region the blurs
+  // can reach is filtered: a filter on a sub-matrix reads its neighbours from the whole image (the
+  // borders reflect at the image's edges only), so the result there is the whole image's.
+  const cv::Rect whole(0, 0, image.cols, image.rows);
+  cv::Rect region = blur_region.area() > 0 ? (blur_region & whole) : whole;
+  const bool partial = region != whole;
   if (o.defocus_sigma_px > 0.0) {
-    cv::GaussianBlur(image, image, cv::Size(0, 0), o.defocus_sigma_px, o.defocus_sigma_px,
-                     cv::BORDER_REFLECT);
+    // OpenCV's kernel for a float image: size round(8 sigma + 1) | 1, so a radius of ~4 sigma.
+    const int r = static_cast<int>(std::ceil(4.0 * o.defocus_sigma_px)) + 1;
+    if (partial) region = cv::Rect(region.x - r, region.y - r, region.width + 2 * r, region.height + 2 * r) & whole;
+    cv::Mat sub = image(region);
+    cv::GaussianBlur(sub, sub, cv::Size(0, 0), o.defocus_sigma_px, o.defocus_sigma_px, cv::BORDER_REFLECT);
   }
   if (o.motion_blur_px > 0.0) {
-    cv::filter2D(image, image, -1, linear_blur_kernel(o.motion_blur_px, o.motion_blur_angle_rad),
-                 cv::Point(-1, -1), 0, cv::BORDER_REFLECT);
+    const cv::Mat kernel = linear_blur_kernel(o.motion_blur_px, o.motion_blur_angle_rad);
+    const int r = kernel.rows / 2;
+    if (partial) region = cv::Rect(region.x - r, region.y - r, region.width + 2 * r, region.height + 2 * r) & whole;
+    cv::Mat sub = image(region);
+    cv::filter2D(sub, sub, -1, kernel, cv::Point(-1, -1), 0, cv::BORDER_REFLECT);
   }
   // Lens fall-off and exposure.
   if (o.vignette > 0.0) {
@@ -148,8 +159,11 @@ void apply_effects(cv::Mat& image, const camera::Camera& camera, const RenderOpt
   } else if (o.exposure_gain != 1.0) {
     image *= o.exposure_gain;
   }
-  // Sensor: shot noise (Gaussian approximation of Poisson, variance proportional to the signal) and
-  // read noise.
+}
+
+void apply_sensor(cv::Mat& image, const RenderOptions& o) {
+  // Shot noise (Gaussian approximation of Poisson, variance proportional to the signal) and read
+  // noise.
   if (o.noise_sigma > 0.0 || o.shot_noise > 0.0) add_noise(image, o);
 }
 

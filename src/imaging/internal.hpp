@@ -20,9 +20,16 @@ std::uint64_t mix(std::uint64_t x);
 inline constexpr int kPatternVariants = 16;
 std::span<const Eigen::Vector2f> cmj_pattern(int s, int variant);
 
-// Post-processing of the float image (levels 0..255, 1 or 3 channels) in place.
+// Post-processing of the float image (levels 0..255, 1 or 3 channels) in place: the scene's light
+// and the optics (illumination gradient, defocus, motion blur, vignette, gain), then the sensor's
+// noise.
+// `blur_region`: the part of the image that the defocus and motion blurs can change; outside it the
+// image is one flat level before them (a flat background around the landmarks), which a blur
+// leaves as it is. Empty = the whole image.
 cv::Mat linear_blur_kernel(double length_px, double angle_rad);
-void apply_effects(cv::Mat& image, const camera::Camera& camera, const RenderOptions& options);
+void apply_optics(cv::Mat& image, const camera::Camera& camera, const RenderOptions& options,
+                  const cv::Rect& blur_region = {});
+void apply_sensor(cv::Mat& image, const RenderOptions& options);
 cv::Mat to_8bit(const cv::Mat& image, double gamma);
 cv::Mat jpeg_round_trip(const cv::Mat& image8, int quality);
 

@@ -35,11 +35,11 @@ struct Prepared {
   double fine_feature = 0;                   // QR module
   double coarse_feature = 0;                 // the smallest feature outside the QR symbol
   double qr_half = 0;                        // half side of the QR symbol (plane, metres)
+  double inner_half = 0;                     // half side of the frame's inner square (plane, metres)
   bool footprint_test = true;                // false when no pixel's footprint can exceed the finest feature
-  const Eigen::Vector3d* lattice = nullptr;  // M (n, 1) at the box's pixel corners, (x1-x0+2) per row
-  int lattice_stride = 0;
-  const Eigen::Vector3d& corner(int lx, int ly) const {  // lattice point (lx, ly) in image-lattice coords
-    return lattice[static_cast<std::size_t>(ly - y0) * lattice_stride + (lx - x0)];
+  // Homogeneous plane point M (n, 1) of a normalised ray.
+  Eigen::Vector3d plane_point(const Eigen::Vector2d& n) const {
+    return plane_from_norm.col(0) * n.x() + plane_from_norm.col(1) * n.y() + plane_from_norm.col(2);
   }
 };
 
@@ -134,8 +134,8 @@ struct Workspace {
   std::vector<std::uint8_t> edge;
   std::vector<Eigen::Vector2d> lattice_n;
   std::vector<std::uint8_t> lattice_valid;
-  std::vector<std::vector<Eigen::Vector3d>> plane_lattices;  // per landmark
   std::vector<SideCache> hside, vside;  // per lattice point: the side to the right and the side below
+  std::vector<std::array<std::int16_t, 2>> code_cell;  // per lattice point: module (row, col), or kNoCell
   cv::Mat image, layer, alpha;
 };
 Workspace& workspace() {
@@ -149,6 +149,7 @@ struct Lattice {
   int stride = 0;                            // lattice points per row = ux1 - ux0 + 2
   std::vector<Eigen::Vector2d>& n;
   std::vector<std::uint8_t>& valid;  // 0 where undistortion did not converge
+  bool distorted = false;            // else a plane's points are projective-linear across a pixel
   std::size_t at(int lx, int ly) const { return static_cast<std::size_t>(ly - uy0) * stride + (lx - ux0); }
 };
 
@@ -161,10 +162,13 @@ Lattice make_lattice(const camera::Camera& cam, int ux0, int uy0, int ux1, int u
   l.n.resize(static_cast<std::size_t>(l.stride) * rows);
   l.valid.assign(l.n.size(), 1);
   const bool distorted = cam.has_distortion();
+  l.distorted = distorted;
   for (int ly = uy0; ly <= uy1 + 1; ++ly) {
+    // Camera::to_normalised, row by row: y = (v - cy) / fy, x = (u - cx - skew y) / fx.
+    const double y = (ly - 0.5 - cam.cy()) / cam.fy(), x0 = cam.cx() + cam.skew() * y;
     for (int lx = ux0; lx <= ux1 + 1; ++lx) {
       const std::size_t i = l.at(lx, ly);
-      const Eigen::Vector2d n = cam.to_normalised({lx - 0.5, ly - 0.5});  // pixel (lx, ly)'s top-left
+      const Eigen::Vector2d n((lx - 0.5 - x0) / cam.fx(), y);  // pixel (lx, ly)'s top-left
       if (!distorted) {
         l.n[i] = n;
       } else {
@@ -215,30 +219,35 @@ class Rasteriser {
     const int uw = lat_.ux1 - lat_.ux0 + 1, uh = lat_.uy1 - lat_.uy0 + 1;
     // Step 3: plane points of the lattice rays per landmark, nearest hit per lattice point.
     auto& cls = ws_.cls;
-    auto& best_w = ws_.best_w;
     cls.assign(lat_.n.size(), 0);
-    best_w.assign(lat_.n.size(), 0.0);
-    if (ws_.plane_lattices.size() < lm_.size()) ws_.plane_lattices.resize(lm_.size());
+    const bool depth_test = lm_.size() > 1;  // the nearest hit among overlapping landmarks
+    auto& best_w = ws_.best_w;
+    if (depth_test) best_w.assign(lat_.n.size(), 0.0);
+    // For code_pixel (no distortion): each lattice point's module row and column inside the nearest
+    // landmark's inner square, as marker::Pattern::ink counts them (row from the top, x = +qr_half;
+    // column from the left, y = +qr_half).
+    code_cells_ = !lat_.distorted;
+    if (code_cells_) ws_.code_cell.assign(lat_.n.size(), {kNoCell, kNoCell});
     for (std::size_t k = 0; k < lm_.size(); ++k) {
-      Prepared& p = lm_[k];
-      p.lattice_stride = p.x1 - p.x0 + 2;
-      auto& storage = ws_.plane_lattices[k];
-      storage.resize(static_cast<std::size_t>(p.lattice_stride) * (p.y1 - p.y0 + 2));
-      p.lattice = storage.data();
-      const Eigen::Matrix3d& m = p.plane_from_norm;
+      const Prepared& p = lm_[k];
+      const double qh = p.qr_half, inv_module = 1.0 / p.fine_feature;
       for (int ly = p.y0; ly <= p.y1 + 1; ++ly) {
-        Eigen::Vector3d* hrow = &storage[static_cast<std::size_t>(ly - p.y0) * p.lattice_stride];
-        for (int lx = p.x0; lx <= p.x1 + 1; ++lx) {
-          const std::size_t i = lat_.at(lx, ly);
-          const Eigen::Vector2d& n = lat_.n[i];
-          const Eigen::Vector3d h = m.col(0) * n.x() + m.col(1) * n.y() + m.col(2);
-          hrow[lx - p.x0] = h;
-          if (!lat_.valid[i] || !(h.z() > best_w[i])) continue;
+        const std::size_t row = lat_.at(p.x0, ly);
+        for (int i = 0; i <= p.x1 + 1 - p.x0; ++i) {
+          const std::size_t at = row + static_cast<std::size_t>(i);
+          const Eigen::Vector3d h = p.plane_point(lat_.n[at]);
+          if (!lat_.valid[at] || !(h.z() > (depth_test ? best_w[at] : 0.0))) continue;
           const double iw = 1.0 / h.z();
-          const auto ink = p.pattern->ink(h.x() * iw, h.y() * iw);
+          const double X = h.x() * iw, Y = h.y() * iw;
+          const auto ink = p.pattern->ink(X, Y);
           if (ink == marker::Pattern::Ink::Outside) continue;
-          best_w[i] = h.z();
-          cls[i] = class_of(p.scene_index, ink);
+          if (depth_test) best_w[at] = h.z();
+          cls[at] = class_of(p.scene_index, ink);
+          if (code_cells_) {  // the nearest hit's cell, as its class
+            const bool inner = std::abs(X) < p.inner_half && std::abs(Y) < p.inner_half;
+            ws_.code_cell[at] = {inner ? static_cast<std::int16_t>(std::floor((qh - X) * inv_module)) : kNoCell,
+                                 inner ? static_cast<std::int16_t>(std::floor((qh - Y) * inv_module)) : kNoCell};
+          }
         }
       }
     }
@@ -256,52 +265,70 @@ class Rasteriser {
         erow[ex] = (c0[ex + 1] != c || c1[ex] != c || c1[ex + 1] != c) ? 1 : 0;
       }
     }
-    // Step 4: the pixels.
-    std::vector<int> row_cand;
+    // Step 4: the pixels, in runs of one candidate set (the landmarks whose box holds the pixel).
+    const bool all_valid = std::find(lat_.valid.begin(), lat_.valid.end(), 0) == lat_.valid.end();
+    std::vector<int> row_cand, cuts;
     for (int y = lat_.uy0; y <= lat_.uy1; ++y) {
       row_cand.clear();
+      cuts.assign({lat_.ux0, lat_.ux1 + 1});
       for (std::size_t k = 0; k < lm_.size(); ++k) {
-        if (y >= lm_[k].y0 && y <= lm_[k].y1) row_cand.push_back(static_cast<int>(k));
+        if (y < lm_[k].y0 || y > lm_[k].y1) continue;
+        row_cand.push_back(static_cast<int>(k));
+        cuts.push_back(lm_[k].x0);
+        cuts.push_back(lm_[k].x1 + 1);
       }
+      std::sort(cuts.begin(), cuts.end());
+      cuts.erase(std::unique(cuts.begin(), cuts.end()), cuts.end());
       float* lrow = layer.ptr<float>(y - lat_.uy0);
       float* arow = alpha.ptr<float>(y - lat_.uy0);
       const int ey = y - lat_.uy0;
-      for (int x = lat_.ux0; x <= lat_.ux1; ++x) {
-        const int ex = x - lat_.ux0;
+      const std::uint8_t* e0 = &edge[static_cast<std::size_t>(ey) * uw];
+      const std::uint8_t* em = ey > 0 ? e0 - uw : nullptr;
+      const std::uint8_t* ep = ey + 1 < uh ? e0 + uw : nullptr;
+      const std::uint16_t* crow = &cls[lat_.at(lat_.ux0, y)];
+      for (std::size_t s = 0; s + 1 < cuts.size(); ++s) {
+        const int xa = cuts[s], xb = cuts[s + 1];
+        if (xa < lat_.ux0 || xb > lat_.ux1 + 1) continue;
         cand_.clear();
-        for (int k : row_cand) {
-          if (x >= lm_[k].x0 && x <= lm_[k].x1) cand_.push_back(k);
-        }
-        const std::size_t i00 = lat_.at(x, y);
-        cur_ = i00;
-        const bool corners_valid = lat_.valid[i00] && lat_.valid[i00 + 1] && lat_.valid[i00 + lat_.stride] &&
-                                   lat_.valid[i00 + lat_.stride + 1];
-        float* lpx = lrow + static_cast<std::ptrdiff_t>(ex) * channels;
-        const bool is_edge = edge[static_cast<std::size_t>(ey) * uw + ex] != 0;
-        const bool near_edge = !is_edge && neighbour_edge(ex, ey, uw, uh);
         bool footprint_test = false;
-        for (int k : cand_) footprint_test = footprint_test || lm_[k].footprint_test;
-        if (cand_.empty() || !corners_valid || (!is_edge && !near_edge && !footprint_test)) {
-          // The common case: one value for the whole pixel.
-          const std::uint16_t c = cand_.empty() || !corners_valid ? 0 : cls[i00];
-          if (c == 0) {
-            arow[ex] += weight;
-          } else {
-            for (int ch = 0; ch < channels; ++ch) lpx[ch] += weight * levels[c][ch];
+        for (int k : row_cand) {
+          if (xa >= lm_[k].x0 && xa <= lm_[k].x1) {
+            cand_.push_back(k);
+            footprint_test = footprint_test || lm_[k].footprint_test;
           }
-          continue;
         }
-        Mix mix;
-        pixel_ = {x, y};
-        const std::uint16_t corner[4] = {cls[i00], cls[i00 + 1], cls[i00 + lat_.stride + 1],
-                                         cls[i00 + lat_.stride]};
-        shade(corner, is_edge, near_edge, mix);
-        for (int i = 0; i < mix.n; ++i) {
-          const double f = weight * mix.w[i];
-          if (mix.cls[i] == 0) {
-            arow[ex] += static_cast<float>(f);
-          } else {
-            for (int ch = 0; ch < channels; ++ch) lpx[ch] += static_cast<float>(f * levels[mix.cls[i]][ch]);
+        for (int x = xa; x < xb; ++x) {
+          const int ex = x - lat_.ux0;
+          const std::size_t i00 = lat_.at(x, y);
+          const bool corners_valid = all_valid || (lat_.valid[i00] && lat_.valid[i00 + 1] &&
+                                                   lat_.valid[i00 + lat_.stride] && lat_.valid[i00 + lat_.stride + 1]);
+          const bool is_edge = e0[ex] != 0;
+          const bool near_edge = !is_edge && ((ex > 0 && e0[ex - 1]) || (ex + 1 < uw && e0[ex + 1]) ||
+                                              (em && em[ex]) || (ep && ep[ex]));
+          float* lpx = lrow + static_cast<std::ptrdiff_t>(ex) * channels;
+          if (cand_.empty() || !corners_valid || (!is_edge && !near_edge && !footprint_test)) {
+            // The common case: one value for the whole pixel.
+            const std::uint16_t c = cand_.empty() || !corners_valid ? 0 : crow[ex];
+            if (c == 0) {
+              arow[ex] += weight;
+            } else {
+              for (int ch = 0; ch < channels; ++ch) lpx[ch] += weight * levels[c][ch];
+            }
+            continue;
+          }
+          cur_ = i00;
+          Mix mix;
+          pixel_ = {x, y};
+          const std::uint16_t corner[4] = {cls[i00], cls[i00 + 1], cls[i00 + lat_.stride + 1],
+                                           cls[i00 + lat_.stride]};
+          shade(corner, is_edge, near_edge, mix);
+          for (int i = 0; i < mix.n; ++i) {
+            const double f = weight * mix.w[i];
+            if (mix.cls[i] == 0) {
+              arow[ex] += static_cast<float>(f);
+            } else {
+              for (int ch = 0; ch < channels; ++ch) lpx[ch] += static_cast<float>(f * levels[mix.cls[i]][ch]);
+            }
           }
         }
       }
@@ -343,10 +370,11 @@ class Rasteriser {
     Footprint fp;
     for (int k : cand_) {
       const Prepared& p = lm_[k];
-      const int x = pixel_.x(), y = pixel_.y();
-      maps_[k].set(p.corner(x, y), p.corner(x + 1, y), p.corner(x, y + 1), p.corner(x + 1, y + 1));
+      maps_[k].set(p.plane_point(lat_.n[cur_]), p.plane_point(lat_.n[cur_ + 1]),
+                   p.plane_point(lat_.n[cur_ + lat_.stride]), p.plane_point(lat_.n[cur_ + lat_.stride + 1]));
       if (p.footprint_test) fp.merge(footprint(p, maps_[k]));
     }
+    if (code_pixel(mix)) return;
     const Cell pixel;
     if (fp.fine_samples > 0) {  // features smaller than the pixel (a far landmark)
       if (fp.cells > 0 && fp.cells <= kMaxCells) {
@@ -362,7 +390,7 @@ class Rasteriser {
         supersample(pixel, opt_.min_samples_per_axis, 1.0, mix);
       return;
     }
-    if (neighbour_edge && !midpoints_agree(pixel, corner[0])) {
+    if (neighbour_edge && !pixel_midpoints_agree(corner[0])) {
       supersample(pixel, opt_.min_samples_per_axis, 1.0, mix);
       return;
     }
@@ -512,7 +540,7 @@ class Rasteriser {
       if (sc.mid != c0 && sc.mid != c1) return false;
       if (sc.state == 1) {
         double lo = sc.mid == c0 ? 0.5 : 0.0, hi = sc.mid == c0 ? 1.0 : 0.5;  // class c0 at lo
-        for (int it = 0; it < 9; ++it) {                                      // to 1/1024 of the side
+        for (int it = 0; it < 9; ++it) {  // to 1/1024 of the side
           const double m = (lo + hi) / 2;
           (f(point(m)) == c0 ? lo : hi) = m;
         }
@@ -567,6 +595,96 @@ class Rasteriser {
     return true;
   }
 
+  // The exact coverage of a pixel inside the frame's inner square, where the pattern is the code's
+  // module grid on paper: without distortion the pixel's plane point is projective in its local
+  // coordinates, so a grid line X = c is the image line x - c w = 0 and a module is the pixel
+  // square clipped by four half-planes. The dark modules' clipped areas sum to the black share.
+  // False (shade by edges and samples) with lens distortion, several candidate landmarks, a pixel
+  // reaching out of the inner square, or one that spans more than kMaxCodeCells modules.
+  bool code_pixel(Mix& mix) const {
+    if (!code_cells_ || cand_.size() != 1) return false;
+    const Prepared& p = lm_[cand_[0]];
+    const PixelMap& m = maps_[cand_[0]];
+    const double h = p.qr_half, mod = p.fine_feature;
+    int r0 = 1 << 30, r1 = -(1 << 30), c0 = 1 << 30, c1 = -(1 << 30);
+    for (const std::size_t at : {cur_, cur_ + 1, cur_ + lat_.stride, cur_ + lat_.stride + 1}) {
+      const auto [r, c] = ws_.code_cell[at];
+      // A corner outside the inner square, or on another landmark.
+      if (r == kNoCell || (ws_.cls[at] - 1) / kInks != p.scene_index) return false;
+      r0 = std::min<int>(r0, r), r1 = std::max<int>(r1, r), c0 = std::min<int>(c0, c), c1 = std::max<int>(c1, c);
+    }
+    if ((r1 - r0 + 1) * (c1 - c0 + 1) > kMaxCodeCells) return false;
+    const marker::QrSymbol& qr = p.pattern->qr();
+    const auto dark = [&](int r, int c) { return r >= 0 && r < qr.size && c >= 0 && c < qr.size && qr.at(r, c); };
+    if (r0 == r1 && c0 == c1) {  // inside one module
+      mix.add(class_of(p.scene_index, dark(r0, c0) ? marker::Pattern::Ink::Black : marker::Pattern::Ink::Paper), 1.0);
+      return true;
+    }
+    // The footprint is convex, so the rows and columns it meets are those of its corners.
+    double black = 0.0;
+    for (int r = r0; r <= r1; ++r) {
+      for (int c = c0; c <= c1; ++c) {
+        if (!dark(r, c)) continue;  // paper (a light module or the quiet zone)
+        // X in [h - (r + 1) mod, h - r mod], Y in [h - (c + 1) mod, h - c mod].
+        const double xl = h - (r + 1) * mod, xh = h - r * mod, yl = h - (c + 1) * mod, yh = h - c * mod;
+        Polygon poly;
+        poly.clip(m.x0 - xl * m.z0, m.xa - xl * m.za, m.xb - xl * m.zb);  // X >= xl
+        poly.clip(xh * m.z0 - m.x0, xh * m.za - m.xa, xh * m.zb - m.xb);  // X <= xh
+        poly.clip(m.y0 - yl * m.z0, m.ya - yl * m.za, m.yb - yl * m.zb);  // Y >= yl
+        poly.clip(yh * m.z0 - m.y0, yh * m.za - m.ya, yh * m.zb - m.yb);  // Y <= yh
+        black += poly.area();
+      }
+    }
+    black = std::clamp(black, 0.0, 1.0);
+    if (black > 0.0) mix.add(class_of(p.scene_index, marker::Pattern::Ink::Black), black);
+    if (black < 1.0) mix.add(class_of(p.scene_index, marker::Pattern::Ink::Paper), 1.0 - black);
+    return true;
+  }
+
+  // A convex polygon in pixel-local coordinates, from the unit square, clipped by half-planes.
+  struct Polygon {
+    static constexpr int kMax = 8;  // 4 + one vertex per clip
+    double a[kMax], b[kMax];
+    int n = 4;
+    Polygon() : a{0, 1, 1, 0}, b{0, 0, 1, 1} {}
+    // Keeps k0 + ka a + kb b >= 0 (Sutherland-Hodgman).
+    void clip(double k0, double ka, double kb) {
+      bool all_in = true, all_out = true;
+      for (int i = 0; i < n; ++i) {
+        const bool in = k0 + ka * a[i] + kb * b[i] >= 0.0;
+        all_in = all_in && in;
+        all_out = all_out && !in;
+      }
+      if (all_in) return;
+      if (all_out) {
+        n = 0;
+        return;
+      }
+      double na[kMax], nb[kMax];
+      int m = 0;
+      for (int i = 0; i < n; ++i) {
+        const int j = i + 1 == n ? 0 : i + 1;
+        const double di = k0 + ka * a[i] + kb * b[i], dj = k0 + ka * a[j] + kb * b[j];
+        if (di >= 0.0) na[m] = a[i], nb[m++] = b[i];
+        if ((di >= 0.0) != (dj >= 0.0) && m < kMax) {
+          const double t = di / (di - dj);
+          na[m] = a[i] + t * (a[j] - a[i]), nb[m++] = b[i] + t * (b[j] - b[i]);
+        }
+      }
+      n = m;
+      std::copy(na, na + m, a);
+      std::copy(nb, nb + m, b);
+    }
+    double area() const {
+      double s = 0.0;
+      for (int i = 0; i < n; ++i) {
+        const int j = i + 1 == n ? 0 : i + 1;
+        s += a[i] * b[j] - a[j] * b[i];
+      }
+      return n >= 3 ? std::abs(s) / 2.0 : 0.0;
+    }
+  };
+
   // s x s correlated multi-jittered samples over the cell.
   void supersample(const Cell& cell, int s, double area, Mix& mix) {
     const auto pattern = pattern_for(s, pixel_.x(), pixel_.y());
@@ -596,12 +714,18 @@ class Rasteriser {
       mix.add(classify(cell.a + cell.h * ab.x(), cell.b + cell.h * ab.y()), w);
   }
 
-  bool neighbour_edge(int ex, int ey, int uw, int uh) const {
-    const auto& edge = ws_.edge;
-    const std::size_t i = static_cast<std::size_t>(ey) * uw + ex;
-    return (ex > 0 && edge[i - 1]) || (ex + 1 < uw && edge[i + 1]) ||
-           (ey > 0 && edge[i - static_cast<std::size_t>(uw)]) ||
-           (ey + 1 < uh && edge[i + static_cast<std::size_t>(uw)]);
+  // midpoints_agree for the whole current pixel, its side midpoints shared through the side cache.
+  bool pixel_midpoints_agree(std::uint16_t c) const {
+    static constexpr double kMid[4][2] = {{0.5, 0.0}, {1.0, 0.5}, {0.5, 1.0}, {0.0, 0.5}};  // sides 0-3
+    for (int i = 0; i < 4; ++i) {
+      SideCache& sc = side_cache(i);
+      if (sc.state == 0) {
+        sc.mid = classify(kMid[i][0], kMid[i][1]);
+        sc.state = 1;
+      }
+      if (sc.mid != c) return false;
+    }
+    return classify(0.5, 0.5) == c;
   }
 
   // A feature's vertex can poke into a cell through one side without covering a corner; the
@@ -654,6 +778,8 @@ class Rasteriser {
   }
 
   static constexpr int kMaxCells = 8;              // beyond: plain supersampling of the pixel
+  static constexpr int kMaxCodeCells = 16;         // modules a pixel may span for code_pixel
+  static constexpr std::int16_t kNoCell = std::numeric_limits<std::int16_t>::min();
   static constexpr double kSamplesPerFeature = 4;  // samples per axis across the finest feature
 
   const Lattice& lat_;
@@ -664,6 +790,7 @@ class Rasteriser {
   std::vector<int> cand_;       // landmarks whose box holds the current pixel
   Eigen::Vector2i pixel_{0, 0};
   std::size_t cur_ = 0;  // lattice index of the current pixel's top-left corner
+  bool code_cells_ = false;  // ws_.code_cell holds the lattice's module cells
   std::vector<std::vector<std::span<const Eigen::Vector2f>>> patterns_;
 };
 
@@ -737,8 +864,11 @@ LandmarkTruth ground_truth(const camera::Camera& camera, const SceneLandmark& la
   return t;
 }
 
-Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
-                const RenderOptions& options) {
+namespace {
+
+// Everything up to the sensor into the thread's workspace image (float levels); the truth into `truth`.
+cv::Mat& expose_into(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
+                     const RenderOptions& options, std::vector<LandmarkTruth>& truth) {
   if (const std::string why = camera.validate(); !why.empty()) {
     throw Error("render: camera '" + camera.name + "' is invalid: " + why);
   }
@@ -747,8 +877,8 @@ Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> lan
     if (!landmarks[k].pattern) throw Error("render: scene landmark " + std::to_string(k) + " has no pattern");
   }
   const int channels = options.color ? 3 : 1;
-  Rendered out;
-  for (const auto& l : landmarks) out.truth.push_back(ground_truth(camera, l));
+  truth.clear();
+  for (const auto& l : landmarks) truth.push_back(ground_truth(camera, l));
 
   // Camera motion over the exposure: the instants at which the landmarks are rendered.
   const bool moving = options.exposure_s > 0.0 && (options.camera_velocity_mps.squaredNorm() > 0.0 ||
@@ -781,6 +911,7 @@ Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> lan
       p.fine_feature = pat.module_size();
       p.coarse_feature = smallest_coarse_feature(pat);
       p.qr_half = pat.geometry().s(pat.geometry().qr_side) / 2;
+      p.inner_half = pat.geometry().s(pat.geometry().frame_side - 2 * pat.geometry().frame_stroke) / 2;
       if (!camera.has_distortion()) {
         // A pixel subtends at most 1/f (plus skew) radians, so its footprint at a plane point P is at
         // most sqrt(2) |P| / (f cos(incidence)) = sqrt(2) |P|^2 / (f d), d = the plane's distance from
@@ -800,7 +931,7 @@ Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> lan
   Workspace& ws = workspace();
   cv::Mat& image = ws.image;
   background_for(camera, options, channels, image);
-  if (moving) {
+  if (moving && options.background != Background::Flat) {
     // A scene at infinity moves in the image with the rotation only: d = -w x e_z at the centre.
     const Eigen::Vector3d& w = options.camera_angular_velocity_radps;
     const Eigen::Vector2d vel(-camera.fx() * w.y(), camera.fy() * w.x());
@@ -831,6 +962,10 @@ Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> lan
       float* o = roi.ptr<float>(y);
       const float* l = layer.ptr<float>(y);
       const float* a = alpha.ptr<float>(y);
+      if (channels == 1) {
+        for (int x = 0; x < box.width; ++x) o[x] = l[x] + a[x] * o[x];
+        continue;
+      }
       for (int x = 0; x < box.width; ++x) {
         for (int ch = 0; ch < channels; ++ch) {
           const std::ptrdiff_t i = static_cast<std::ptrdiff_t>(x) * channels + ch;
@@ -840,11 +975,48 @@ Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> lan
     }
   }
 
-  detail::apply_effects(image, camera, options);
-  cv::Mat image8 = detail::to_8bit(image, options.gamma);
+  // Around the landmarks a flat background stays flat under the blurs: filter the boxes only.
+  cv::Rect blur_region;  // empty: the whole image
+  if (options.background == Background::Flat && options.illumination_gradient.squaredNorm() == 0.0) {
+    blur_region = ux1 >= ux0 && uy1 >= uy0 ? cv::Rect(ux0, uy0, ux1 - ux0 + 1, uy1 - uy0 + 1) : cv::Rect(0, 0, 1, 1);
+  }
+  detail::apply_optics(image, camera, options, blur_region);
+  return image;
+}
+
+// The sensor: noise, 8 bits, JPEG; `levels` is changed.
+cv::Mat sensor(cv::Mat& levels, const RenderOptions& options) {
+  detail::apply_sensor(levels, options);
+  cv::Mat image8 = detail::to_8bit(levels, options.gamma);
   if (options.jpeg_quality > 0) image8 = detail::jpeg_round_trip(image8, options.jpeg_quality);
-  out.image = image8;
+  return image8;
+}
+
+}  // namespace
+
+Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
+                const RenderOptions& options) {
+  Rendered out;
+  cv::Mat& levels = expose_into(camera, landmarks, options, out.truth);
+  out.image = sensor(levels, options);
   return out;
+}
+
+Exposure expose(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
+                const RenderOptions& options) {
+  Exposure out;
+  out.levels = expose_into(camera, landmarks, options, out.truth).clone();
+  return out;
+}
+
+Rendered read_out(const Exposure& exposure, const RenderOptions& options) {
+  if (exposure.levels.empty() || exposure.levels.depth() != CV_32F ||
+      exposure.levels.channels() != (options.color ? 3 : 1)) {
+    throw Error("read_out: the exposure is empty or does not match the options' colour setting");
+  }
+  if (const std::string why = options.validate(); !why.empty()) throw Error("read_out: " + why);
+  cv::Mat levels = exposure.levels.clone();
+  return {sensor(levels, options), exposure.truth};
 }
 
 Rendered render(const camera::Camera& camera, const SceneLandmark& landmark, const RenderOptions& options) {

@@ -142,6 +142,53 @@ TEST(Exactness, FarRendersMatchADenselySupersampledReference) {
   }
 }
 
+TEST(Exactness, CodeModulesMatchABruteForceAreaAverage) {
+  // Close up, where the code's modules are several pixels wide and most pixels inside the frame are
+  // crossed by a module edge: every pixel inside the frame's inner square against a 64 x 64 grid of
+  // point samples of the pattern (a pixel = ink + (paper - ink) x its paper fraction).
+  const marker::Pattern pattern(kObjectPayload);
+  const camera::Camera cam = camera::paper_camera();
+  const RenderOptions opt;
+  constexpr int kGrid = 64;
+  for (const Pose& pose : {Pose{0.6, 25, -10, 15, {20, -10}}, Pose{1.2, -40, 20, 35, {-50, 30}}}) {
+    const Eigen::Isometry3d c_T_o = pose_of(pose, cam);
+    const cv::Mat img = render(cam, {&pattern, c_T_o}, opt).image;
+    const double inner = pattern.geometry().s(pattern.geometry().frame_side - 2 * pattern.geometry().frame_stroke) / 2;
+    double worst = 0, sum = 0;
+    int pixels = 0;
+    for (int v = 0; v < img.rows; ++v) {
+      for (int u = 0; u < img.cols; ++u) {
+        bool inside = true;
+        for (const auto& [du, dv] : {std::pair{-0.5, -0.5}, {0.5, -0.5}, {-0.5, 0.5}, {0.5, 0.5}}) {
+          const Eigen::Vector2d q = test::plane_point(cam, c_T_o, u + du, v + dv);
+          inside = inside && std::abs(q.x()) < inner && std::abs(q.y()) < inner;
+        }
+        if (!inside) continue;
+        int paper = 0;
+        for (int j = 0; j < kGrid; ++j) {
+          for (int i = 0; i < kGrid; ++i) {
+            const Eigen::Vector2d q =
+                test::plane_point(cam, c_T_o, u - 0.5 + (i + 0.5) / kGrid, v - 0.5 + (j + 0.5) / kGrid);
+            paper += pattern.ink(q.x(), q.y()) == marker::Pattern::Ink::Paper ? 1 : 0;
+          }
+        }
+        const double expected = opt.ink_level + (opt.paper_level - opt.ink_level) * paper / (kGrid * kGrid);
+        const double diff = std::abs(img.at<std::uint8_t>(v, u) - expected);
+        worst = std::max(worst, diff);
+        sum += diff;
+        ++pixels;
+      }
+    }
+    ASSERT_GT(pixels, 2000) << pose.distance << " m";
+    // The reference's own error: an edge through a 64 x 64 grid, up to ~1.5 levels; the 8-bit rounding 0.5.
+    EXPECT_LE(worst, 2.0) << pose.distance << " m";
+    EXPECT_LT(sum / pixels, 0.35) << pose.distance << " m";
+    std::cout << "[ figure ] " << pose.distance << " m, " << pixels << " pixels inside the frame: render vs "
+              << kGrid << "x" << kGrid << " point samples, max |diff| " << worst << " levels, mean " << sum / pixels
+              << "\n";
+  }
+}
+
 TEST(Exactness, LensDistortionBendsStraightEdgesAsTheModelSays) {
   const marker::Pattern pattern(kObjectPayload);
   camera::Camera cam = camera::paper_camera();

@@ -237,6 +237,62 @@ TEST(Options, ClutterIsDeterministicVariedAndHasNoConcentricCircles) {
   EXPECT_GT(found, 3);
 }
 
+// On a flat background the blurs are applied to the landmarks' box only (they cannot change the
+// flat surround): the image must be the one blurred as a whole, also where the box meets the
+// image's edge, and with two landmarks.
+TEST(Options, BlursOnAFlatBackgroundMatchTheWholeImageBlurred) {
+  const marker::Pattern pattern(kObjectPayload);
+  const std::vector<std::vector<SceneLandmark>> scenes = {
+      {{&pattern, view_pose(2.0, deg2rad(30), deg2rad(10), 0.0, {40, -20})}},
+      {{&pattern, view_pose(0.9, deg2rad(10), 0.0, 0.0, {300, 200})}},  // cut by the right and bottom edges
+      {{&pattern, view_pose(3.0, 0.0, 0.0, 0.0, {-200, -150})}, {&pattern, view_pose(1.5, deg2rad(40), 0.0, 0.0, {150, 60})}}};
+  for (const auto& [defocus, motion] : {std::pair{3.0, 0.0}, {0.0, 16.0}, {1.5, 8.0}}) {
+    RenderOptions flat;
+    flat.defocus_sigma_px = defocus;
+    flat.motion_blur_px = motion;
+    flat.motion_blur_angle_rad = 0.7;
+    flat.background_level = 128.0;
+    RenderOptions whole = flat;  // the same level as an image: blurred everywhere
+    whole.background = Background::Image;
+    whole.background_image = cv::Mat(kCam.height, kCam.width, CV_8UC1, cv::Scalar(128));
+    for (std::size_t i = 0; i < scenes.size(); ++i) {
+      const cv::Mat a = render(kCam, scenes[i], flat).image, b = render(kCam, scenes[i], whole).image;
+      EXPECT_TRUE(identical(a, b)) << "defocus " << defocus << " px, motion " << motion << " px, scene " << i << ": "
+                                   << cv::countNonZero(a != b) << " pixels differ";
+      EXPECT_GT(max_gradient(a, 0, a.rows), 20) << "scene " << i << ": the landmark is not in the image";
+    }
+  }
+}
+
+TEST(Options, ExposeThenReadOutIsRender) {
+  const marker::Pattern pattern(kObjectPayload);
+  const SceneLandmark lm{&pattern, view_pose(1.4, deg2rad(30), deg2rad(-10), 0.2, {30, 15})};
+  for (const bool colour : {false, true}) {
+    RenderOptions o;
+    o.color = colour;
+    o.defocus_sigma_px = 0.7;
+    o.motion_blur_px = 2.0;
+    o.noise_sigma = 4.0;
+    o.shot_noise = 0.5;
+    o.gamma = 1.3;
+    o.seed = 11;
+    const Exposure e = expose(kCam, {&lm, 1}, o);
+    EXPECT_TRUE(identical(read_out(e, o).image, render(kCam, lm, o).image)) << "colour " << colour;
+    // A still camera's next frame: the same exposure, fresh noise.
+    RenderOptions next = o;
+    next.seed = 12;
+    const cv::Mat a = read_out(e, next).image, b = render(kCam, lm, next).image;
+    EXPECT_TRUE(identical(a, b)) << "colour " << colour;
+    EXPECT_FALSE(identical(a, read_out(e, o).image));
+    EXPECT_EQ(read_out(e, o).truth.size(), 1u);
+  }
+  RenderOptions grey;
+  RenderOptions colour;
+  colour.color = true;
+  EXPECT_THROW(read_out(expose(kCam, {&lm, 1}, grey), colour), Error);
+  EXPECT_THROW(read_out(Exposure{}, grey), Error);
+}
+
 TEST(Options, UserBackgroundImage) {
   const marker::Pattern pattern(kObjectPayload);
   cv::Mat bg(100, 200, CV_8UC1);
