@@ -33,6 +33,10 @@ struct Options {
   marker::Geometry geometry;        // the printed landmark (scale!)
   // step 1
   double min_ring_radius_px = 2.5;  // smallest outer ring radius searched (px)
+  // Largest outer ring radius searched (px; 0 = no limit). With min_ring_radius_px, a tracker that
+  // knows the ring's size from the last pose narrows the search: pyramid levels whose ring sizes lie
+  // wholly outside [min, max] are skipped.
+  double max_ring_radius_px = 0.0;
   double ring_ratio_tolerance = 0.07;  // |measured inner/outer radius ratio - standard| / standard
   // step 2
   double min_frame_side_px = 8.0;   // below this, stop at the rings

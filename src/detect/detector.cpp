@@ -66,6 +66,8 @@ const char* to_string(Stage stage) {
 std::string Options::validate() const {
   if (std::string g = geometry.validate(); !g.empty()) return "geometry: " + g;
   if (!(min_ring_radius_px >= 1.5)) return "min_ring_radius_px must be >= 1.5";
+  if (!(max_ring_radius_px == 0 || max_ring_radius_px >= min_ring_radius_px))
+    return "max_ring_radius_px must be 0 (no limit) or >= min_ring_radius_px";
   if (!(ring_ratio_tolerance > 0 && ring_ratio_tolerance < 0.5)) return "ring_ratio_tolerance must be in (0, 0.5)";
   if (!(min_frame_side_px >= 4)) return "min_frame_side_px must be >= 4";
   if (!(min_notch_contrast > 0 && min_notch_contrast < 1)) return "min_notch_contrast must be in (0, 1)";

@@ -9,21 +9,6 @@
 
 namespace qrl::detect::internal {
 
-double sample(const cv::Mat& gray, double u, double v) {
-  if (!(u >= 0.0 && v >= 0.0 && u <= gray.cols - 1.0 && v <= gray.rows - 1.0)) {
-    return std::numeric_limits<double>::quiet_NaN();
-  }
-  int x0 = std::min(static_cast<int>(u), gray.cols - 2);
-  int y0 = std::min(static_cast<int>(v), gray.rows - 2);
-  if (gray.cols < 2 || gray.rows < 2) return gray.at<uint8_t>(0, 0);
-  double fx = u - x0, fy = v - y0;
-  const uint8_t* r0 = gray.ptr<uint8_t>(y0) + x0;
-  const uint8_t* r1 = gray.ptr<uint8_t>(y0 + 1) + x0;
-  double top = r0[0] + fx * (r0[1] - r0[0]);
-  double bot = r1[0] + fx * (r1[1] - r1[0]);
-  return top + fy * (bot - top);
-}
-
 Eigen::Matrix3d ellipse_conic(const Ellipse& e) {
   const double c = std::cos(e.angle), s = std::sin(e.angle);
   Eigen::Matrix2d R;
@@ -74,7 +59,8 @@ std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, 
   const int h = std::max(1, static_cast<int>(std::lround(0.5 / step)));
   int best = -1;
   double best_d = 0;
-  std::vector<double> d(n_samples, 0.0);
+  double d[4096];
+  std::fill(d, d + n_samples, 0.0);
   for (int k = h; k < n_samples - h; ++k) {
     d[k] = (buf[k + h] - buf[k - h]) / (2.0 * h * step);
     if (d[k] > best_d) {

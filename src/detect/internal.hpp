@@ -2,6 +2,9 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cstdint>
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -12,7 +15,21 @@
 namespace qrl::detect::internal {
 
 // Bilinear sample of an 8-bit grey image at a sub-pixel position (OpenCV convention); NaN outside.
-double sample(const cv::Mat& gray, double u, double v);
+// Inline: the edge scans call it tens of thousands of times per landmark.
+inline double sample(const cv::Mat& gray, double u, double v) {
+  if (!(u >= 0.0 && v >= 0.0 && u <= gray.cols - 1.0 && v <= gray.rows - 1.0)) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  if (gray.cols < 2 || gray.rows < 2) return gray.at<uint8_t>(0, 0);
+  const int x0 = std::min(static_cast<int>(u), gray.cols - 2);
+  const int y0 = std::min(static_cast<int>(v), gray.rows - 2);
+  const double fx = u - x0, fy = v - y0;
+  const uint8_t* r0 = gray.ptr<uint8_t>(y0) + x0;
+  const uint8_t* r1 = gray.ptr<uint8_t>(y0 + 1) + x0;
+  const double top = r0[0] + fx * (r0[1] - r0[0]);
+  const double bot = r1[0] + fx * (r1[1] - r1[0]);
+  return top + fy * (bot - top);
+}
 // Whether a sub-pixel position lies inside the image (where `sample` is defined).
 inline bool in_image(const cv::Mat& gray, const Eigen::Vector2d& q) {
   return q.x() >= 0 && q.y() >= 0 && q.x() <= gray.cols - 1 && q.y() <= gray.rows - 1;

@@ -184,7 +184,20 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   // Level 0 is smoothed for the threshold only (sensor noise would fray the contours); the higher
   // levels are smoothed by the pyramid itself. Edges are always measured on the original image.
   cv::Mat level;
-  cv::GaussianBlur(gray, level, cv::Size(3, 3), 0.8);
+  // A level covers outer radii [rmin, 1.15 rmax] 2^L px; one wholly outside the searched range is
+  // skipped (its pyramid image is still made, for the next).
+  const auto skipped = [&](int L, double rmin, double rmax) {
+    const double f = std::ldexp(1.0, L);
+    return rmax * 1.15 * f < options.min_ring_radius_px ||
+           (options.max_ring_radius_px > 0 && rmin * f > options.max_ring_radius_px);
+  };
+  const int rows0 = gray.rows, cols0 = gray.cols;
+  const bool top0 = std::min(cols0, rows0) / 2 < 2 * kLevelMaxRadius + 4;
+  if (!skipped(0, options.min_ring_radius_px, top0 ? 0.5 * std::min(cols0, rows0) / ratio : kLevelMaxRadius)) {
+    cv::GaussianBlur(gray, level, cv::Size(3, 3), 0.8);
+  } else {
+    level = gray;
+  }
   for (int L = 0;; ++L) {
     // The smallest block adaptiveThreshold takes is 3 px; a level (or image) narrower than 4 px holds
     // no ring anyway. (Found by fuzz_detect_raw: a 1 x 225 image threw from OpenCV.)
@@ -195,6 +208,13 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // At the top level, anything up to the image's size: a ring whose hole still fits in the image
     // (its outer edge may run out of view, close up) is found by the hole's contour.
     const double rmax = top ? 0.5 * std::min(level.cols, level.rows) / ratio : kLevelMaxRadius;
+    if (skipped(L, rmin, rmax)) {
+      if (top) break;
+      cv::Mat next;
+      cv::pyrDown(L == 0 ? gray : level, next);
+      level = next;
+      continue;
+    }
     cv::Mat bin;
     const int block = 2 * static_cast<int>(std::ceil(rmax)) + 1;
     cv::adaptiveThreshold(level, bin, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV,
