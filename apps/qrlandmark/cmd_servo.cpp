@@ -46,7 +46,9 @@ nlohmann::json summary(const sim::Result& r) {
           {"frames", r.frames},
           {"frames_corner_outside", r.frames_corner_outside},
           {"sim_time_s", r.sim_time_s},
-          {"wall_time_s", r.wall_time_s}};
+          {"wall_time_s", r.wall_time_s},
+          {"render_wall_s", r.render_wall_s},
+          {"detect_wall_s", r.detect_wall_s}};
 }
 
 struct SimFlags {
@@ -85,7 +87,7 @@ void simulate(const SimFlags& f) {
   run_gnuplot(dir, plot_script(r, scene, 0, opt.setup));
   qrl::write_file_atomic(dir / "summary.json", summary(r).dump(2) + "\n");
   std::cerr << "qrlandmark: " << sim::to_string(r.status) << " after " << r.sim_time_s << " s (" << r.wall_time_s
-            << " s wall); wrote " << dir.string() << "\n";
+            << " s wall: imaging " << r.render_wall_s << " s, detector " << r.detect_wall_s << " s); wrote " << dir.string() << "\n";
 }
 
 // ------------------------------------------------------------------------ eval servo

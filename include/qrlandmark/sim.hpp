@@ -140,13 +140,21 @@ class Transformation {
 class Imaging {
  public:
   Imaging(const servo::Setup& setup, const Scene& scene, const Options& options);
-  imaging::Rendered render(const robot::Pose2& world_T_robot, const robot::Twist2& twist, std::uint64_t seed) const;
+  // The frame at the robot's true pose, blurred by its motion, with the sensor noise of `seed`. A
+  // robot at rest sees the same scene frame after frame: its exposure is rendered once and read out
+  // with each frame's seed (the same image as a fresh render).
+  imaging::Rendered render(const robot::Pose2& world_T_robot, const robot::Twist2& twist, std::uint64_t seed);
 
  private:
   const servo::Setup& setup_;
   const Options& options_;
   Transformation transform_;
   std::vector<marker::Pattern> patterns_;
+  struct Still {
+    robot::Pose2 world_T_robot;
+    imaging::Exposure exposure;
+  };
+  std::optional<Still> still_;  // the last exposure rendered at rest
 };
 
 // RobotMotion: the differential drive with its odometry noise and slip, behind a command latency.

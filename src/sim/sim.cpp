@@ -95,7 +95,7 @@ Imaging::Imaging(const servo::Setup& setup, const Scene& scene, const Options& o
   for (const Landmark& l : scene.landmarks) patterns_.emplace_back(l.payload, setup.geometry);
 }
 
-imaging::Rendered Imaging::render(const Pose2& world_T_robot, const Twist2& twist, std::uint64_t seed) const {
+imaging::Rendered Imaging::render(const Pose2& world_T_robot, const Twist2& twist, std::uint64_t seed) {
   std::vector<imaging::SceneLandmark> lms;
   for (std::size_t i = 0; i < patterns_.size(); ++i) lms.push_back({&patterns_[i], transform_.cam_T_landmark(i, world_T_robot)});
   imaging::RenderOptions o = options_.render;
@@ -135,7 +135,15 @@ imaging::Rendered Imaging::render(const Pose2& world_T_robot, const Twist2& twis
       o.motion_blur_angle_rad = std::atan2(vel.y(), vel.x());
     }
   }
-  return imaging::render(setup_.camera, lms, o);
+  if (moving) {
+    still_.reset();
+    return imaging::render(setup_.camera, lms, o);
+  }
+  if (!still_ || still_->world_T_robot.x != world_T_robot.x || still_->world_T_robot.y != world_T_robot.y ||
+      still_->world_T_robot.yaw != world_T_robot.yaw) {
+    still_ = Still{world_T_robot, imaging::expose(setup_.camera, lms, o)};
+  }
+  return imaging::read_out(still_->exposure, o);
 }
 
 // ---------------------------------------------------------------- RobotMotion
@@ -204,39 +212,51 @@ const detect::Landmark* pick(const detect::Detections& d, const std::optional<Ei
   return best;
 }
 
-// The detector on a window of the image around the predicted ring (a tracking window, as a camera's
-// region of interest): the window's camera is the full camera with its principal point shifted, so
-// poses are in the same optical frame and pixels shift back by the window's corner. Falls back to
-// the full frame when there is no prediction or nothing is found in the window.
+// The detector where the prediction puts the ring: on a window of the image around it (a tracking
+// window, as a camera's region of interest; the window's camera is the full camera with its
+// principal point shifted, so poses are in the same optical frame and pixels shift back by the
+// window's corner), and on the ring sizes near the predicted one. Falls back to the full frame and
+// all sizes when there is no prediction or nothing is found where it says.
 detect::Detections detect_tracked(const cv::Mat& image, const camera::Camera& cam, const detect::Options& o,
                                   const std::optional<Eigen::Vector2d>& centre, double radius_px) {
-  if (centre && !cam.has_distortion() && radius_px > 0) {
+  const auto found = [](const detect::Detections& d) {
+    return std::any_of(d.landmarks.begin(), d.landmarks.end(),
+                       [](const detect::Landmark& l) { return l.pose && l.pose->ok(); });
+  };
+  if (centre && radius_px > 0) {
+    // The ring's size is known too: only the pyramid levels of 0.6-1.6x the predicted outer
+    // radius are searched (the semi-major axis of a tilted circle stays near f R / Z).
+    detect::Options narrow = o;
+    const double ring_px = radius_px * o.geometry.s(o.geometry.ring_outer_radius) / o.geometry.extent_radius();
+    narrow.min_ring_radius_px = std::max(o.min_ring_radius_px, 0.6 * ring_px);
+    narrow.max_ring_radius_px = std::max(narrow.min_ring_radius_px, 1.6 * ring_px);
     const double half = 1.5 * radius_px + 24.0;
     const int x0 = std::clamp(static_cast<int>(std::floor(centre->x() - half)), 0, cam.width - 1);
     const int y0 = std::clamp(static_cast<int>(std::floor(centre->y() - half)), 0, cam.height - 1);
     const int x1 = std::clamp(static_cast<int>(std::ceil(centre->x() + half)), 0, cam.width);
     const int y1 = std::clamp(static_cast<int>(std::ceil(centre->y() + half)), 0, cam.height);
-    if (x1 - x0 >= 32 && y1 - y0 >= 32 && (x1 - x0) * (y1 - y0) < cam.width * cam.height * 3 / 4) {
+    if (!cam.has_distortion() && x1 - x0 >= 32 && y1 - y0 >= 32 &&
+        (x1 - x0) * (y1 - y0) < cam.width * cam.height * 3 / 4) {
       camera::Camera window = cam;
       window.width = x1 - x0;
       window.height = y1 - y0;
       window.K(0, 2) -= x0;
       window.K(1, 2) -= y0;
       window.projection.reset();
-      detect::Detections d = detect::detect(image(cv::Rect(x0, y0, x1 - x0, y1 - y0)), window, o);
-      bool found = false;
+      detect::Detections d = detect::detect(image(cv::Rect(x0, y0, x1 - x0, y1 - y0)), window, narrow);
       const Eigen::Vector2d shift(x0, y0);
       for (detect::Landmark& l : d.landmarks) {
         l.ring_center_px += shift;
         l.outer.center += shift;
         l.inner.center += shift;
         for (auto& c : l.corners_px) c += shift;
-        found = found || (l.pose && l.pose->ok());
       }
-      if (found) return d;
+      if (found(d)) return d;
+    } else if (detect::Detections d = detect::detect(image, cam, narrow); found(d)) {
+      return d;  // close up: the landmark fills most of the image, the whole image is searched
     }
   }
-  return detect::detect(image, cam, o);
+  return detect::detect(image, cam, o);  // nothing predicted, or not found where predicted
 }
 
 }  // namespace
@@ -251,7 +271,7 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
 
   // The four modules.
   const Transformation transform(setup, scene);
-  const Imaging imaging(setup, scene, options);
+  Imaging imaging(setup, scene, options);
   RobotMotion motion(options, world_T_start);
   const ControlLaw law(options);
 

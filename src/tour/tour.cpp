@@ -145,7 +145,7 @@ class Tour {
   imaging::Rendered view(std::vector<std::size_t>& index) {
     const sim::Scene scene = scene_of(room_now(), &index);
     const sim::Options so = options_in(room_now());
-    const sim::Imaging imaging(sim_.setup, scene, so);
+    sim::Imaging imaging(sim_.setup, scene, so);
     return imaging.render(truth_, Twist2{}, o_.seed * 7777 + (++runs_));
   }
 
