@@ -2,7 +2,7 @@
 //
 // A Gaussian pyramid makes the search scale-free: at each level a mean-adaptive threshold (block
 // sized to the rings searched at that level) and the outer contours of dark components give ellipse
-// candidates whose outer radius is 7-14 px at that level (2.5-14 px at full resolution). Each
+// candidates whose outer radius is 7-56 px at that level (from 2.5 px at full resolution). Each
 // candidate is then refined on the full-resolution image: sub-pixel edge points along the normals of
 // the outer and inner edges, robust ellipse fits, a radial-profile test (dark ring, lighter band
 // inside it) that rejects filled discs and clutter, and the perspective-corrected centre.
@@ -184,8 +184,9 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   // Level 0 is smoothed for the threshold only (sensor noise would fray the contours); the higher
   // levels are smoothed by the pyramid itself. Edges are always measured on the original image.
   cv::Mat level;
-  // A level covers outer radii [rmin, 1.15 rmax] 2^L px; one wholly outside the searched range is
-  // skipped (its pyramid image is still made, for the next).
+  // A level covers outer radii [rmin, 1.15 rmax] 2^L px; one wholly outside the searched range
+  // [min_ring_radius_px, max_ring_radius_px] is skipped (its pyramid image is still made, for the
+  // next), and coarse candidates outside it are dropped.
   const auto skipped = [&](int L, double rmin, double rmax) {
     const double f = std::ldexp(1.0, L);
     return rmax * 1.15 * f < options.min_ring_radius_px ||
@@ -270,7 +271,13 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
         e.semi_major /= ratio;
         e.semi_minor /= ratio;
       }
-      coarse.push_back({scale_ellipse(e, f), L});
+      // The searched size range, at full resolution (coarse ellipses are within ~15%).
+      const Ellipse full = scale_ellipse(e, f);
+      if (full.semi_major * 1.15 < options.min_ring_radius_px ||
+          (options.max_ring_radius_px > 0 && full.semi_major > 1.15 * options.max_ring_radius_px)) {
+        continue;
+      }
+      coarse.push_back({full, L});
     }
     if (top) break;
     cv::Mat next;

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <set>
 
@@ -85,6 +86,40 @@ TEST(Detect, TinyImagesFindNothingAndDoNotThrow) {
       EXPECT_TRUE(d.landmarks.empty()) << w << "x" << h;
     }
   }
+}
+
+// A tracker's ring-size window: the pyramid levels whose ring sizes lie outside [min, max] are not
+// searched. A landmark whose ring is in the window is found with the same corners as without it; a
+// far one, far smaller than the window, is not (a larger ring can still be reached from a smaller
+// level's contour, its frame's say, so only the small side is asserted). The window is validated.
+TEST(Detect, RingSizeWindowSearchesOnlyRingsOfThatSize) {
+  const qrl::camera::Camera cam = qrl::camera::paper_camera();
+  const qrl::marker::Pattern near_pattern(kObject), far_pattern("xy:0500,0400w10000 0000 0500 0000000");
+  const qrl::imaging::SceneLandmark scene[] = {
+      {&near_pattern, qrl::imaging::view_pose(1.1, 0.35, 0.1, 0.2, {-120, 20}, &cam)},
+      {&far_pattern, qrl::imaging::view_pose(6.0, -0.3, 0.0, 0.0, {220, -150}, &cam)}};
+  qrl::imaging::RenderOptions opt;
+  opt.noise_sigma = 2.0;
+  opt.defocus_sigma_px = 0.5;
+  const qrl::imaging::Rendered r = qrl::imaging::render(cam, scene, opt);
+  const qrl::detect::Detections all = qrl::detect::detect(r.image, cam, {});
+  ASSERT_EQ(all.landmarks.size(), 2u);
+  const auto near_it = std::min_element(all.landmarks.begin(), all.landmarks.end(), [](const auto& x, const auto& y) {
+    return x.range_m < y.range_m;
+  });
+  const double a = near_it->outer.semi_major;
+  qrl::detect::Options window;
+  window.min_ring_radius_px = 0.6 * a;
+  window.max_ring_radius_px = 1.6 * a;
+  const qrl::detect::Detections d = qrl::detect::detect(r.image, cam, window);
+  ASSERT_EQ(d.landmarks.size(), 1u) << "ring of " << a << " px";
+  EXPECT_EQ(d.landmarks[0].stage, near_it->stage);
+  for (int k = 0; k < 4; ++k) EXPECT_LT((d.landmarks[0].corners_px[k] - near_it->corners_px[k]).norm(), 0.05);
+  EXPECT_LT((d.landmarks[0].ring_center_px - r.truth[0].ring_center_px).norm(), 1.0);
+  qrl::detect::Options bad;
+  bad.min_ring_radius_px = 10;
+  bad.max_ring_radius_px = 5;
+  EXPECT_NE(bad.validate().find("max_ring_radius_px"), std::string::npos);
 }
 
 TEST(Detect, FarAwayOnlyRings) {
