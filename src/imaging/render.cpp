@@ -36,6 +36,7 @@ struct Prepared {
   double coarse_feature = 0;                 // the smallest feature outside the QR symbol
   double qr_half = 0;                        // half side of the QR symbol (plane, metres)
   double inner_half = 0;                     // half side of the frame's inner square (plane, metres)
+  double frame_half = 0;                     // half side of the frame's outer square (plane, metres)
   bool footprint_test = true;                // false when no pixel's footprint can exceed the finest feature
   // Homogeneous plane point M (n, 1) of a normalised ray.
   Eigen::Vector3d plane_point(const Eigen::Vector2d& n) const {
@@ -122,6 +123,7 @@ double smallest_coarse_feature(const marker::Pattern& pattern) {
 
 // What is known about one side of a pixel (shared by the two pixels it separates).
 struct SideCache {
+  std::uint32_t run = 0;   // the Rasteriser run that filled it (older: unknown, without clearing)
   std::uint16_t mid = 0;   // class at the side's midpoint
   std::uint8_t state = 0;  // 0 unknown, 1 midpoint known, 2 crossing known too
   float t = 0;             // crossing, along +x or +y from the side's first lattice point
@@ -135,7 +137,9 @@ struct Workspace {
   std::vector<Eigen::Vector2d> lattice_n;
   std::vector<std::uint8_t> lattice_valid;
   std::vector<SideCache> hside, vside;  // per lattice point: the side to the right and the side below
+  std::uint32_t run = 0;                // counts Rasteriser runs (SideCache::run)
   std::vector<std::array<std::int16_t, 2>> code_cell;  // per lattice point: module (row, col), or kNoCell
+  std::vector<std::uint8_t> code_inner;                // per lattice point: inside the frame's inner square
   cv::Mat image, layer, alpha;
 };
 Workspace& workspace() {
@@ -227,7 +231,10 @@ class Rasteriser {
     // landmark's inner square, as marker::Pattern::ink counts them (row from the top, x = +qr_half;
     // column from the left, y = +qr_half).
     code_cells_ = !lat_.distorted;
-    if (code_cells_) ws_.code_cell.assign(lat_.n.size(), {kNoCell, kNoCell});
+    if (code_cells_) {
+      ws_.code_cell.assign(lat_.n.size(), {kNoCell, kNoCell});
+      ws_.code_inner.assign(lat_.n.size(), 0);
+    }
     for (std::size_t k = 0; k < lm_.size(); ++k) {
       const Prepared& p = lm_[k];
       const double qh = p.qr_half, inv_module = 1.0 / p.fine_feature;
@@ -244,15 +251,25 @@ class Rasteriser {
           if (depth_test) best_w[at] = h.z();
           cls[at] = class_of(p.scene_index, ink);
           if (code_cells_) {  // the nearest hit's cell, as its class
-            const bool inner = std::abs(X) < p.inner_half && std::abs(Y) < p.inner_half;
-            ws_.code_cell[at] = {inner ? static_cast<std::int16_t>(std::floor((qh - X) * inv_module)) : kNoCell,
-                                 inner ? static_cast<std::int16_t>(std::floor((qh - Y) * inv_module)) : kNoCell};
+            const bool in_frame = std::abs(X) < p.frame_half && std::abs(Y) < p.frame_half;
+            // floor, as truncation above an offset: inside the frame rows and columns are within +-100.
+            const auto cell = [](double v) { return static_cast<std::int16_t>(static_cast<int>(v + 4096.0) - 4096); };
+            ws_.code_cell[at] = {in_frame ? cell((qh - X) * inv_module) : kNoCell,
+                                 in_frame ? cell((qh - Y) * inv_module) : kNoCell};
+            ws_.code_inner[at] = std::abs(X) < p.inner_half && std::abs(Y) < p.inner_half;
           }
         }
       }
     }
-    ws_.hside.assign(lat_.n.size(), SideCache{});
-    ws_.vside.assign(lat_.n.size(), SideCache{});
+    if (++ws_.run == 0) {  // wrapped: forget everything once
+      std::fill(ws_.hside.begin(), ws_.hside.end(), SideCache{});
+      std::fill(ws_.vside.begin(), ws_.vside.end(), SideCache{});
+      ws_.run = 1;
+    }
+    if (ws_.hside.size() < lat_.n.size()) {
+      ws_.hside.resize(lat_.n.size());
+      ws_.vside.resize(lat_.n.size());
+    }
     // Edge flags: the pixel's corners disagree.
     auto& edge = ws_.edge;
     edge.assign(static_cast<std::size_t>(uw) * uh, 0);
@@ -487,7 +504,9 @@ class Rasteriser {
   // Side i of the current pixel (0 top, 1 right, 2 bottom, 3 left) in the lattice's side cache.
   SideCache& side_cache(int i) const {
     const std::size_t at = cur_ + (i == 1 ? 1 : 0) + (i == 2 ? static_cast<std::size_t>(lat_.stride) : 0);
-    return (i == 0 || i == 2) ? ws_.hside[at] : ws_.vside[at];
+    SideCache& sc = (i == 0 || i == 2) ? ws_.hside[at] : ws_.vside[at];
+    if (sc.run != ws_.run) sc = SideCache{.run = ws_.run};
+    return sc;
   }
 
   // Exact coverage of a cell crossed by one edge (straight or gently curved: the rings): the edge's
@@ -514,6 +533,9 @@ class Rasteriser {
     }
     if (n != 2) return false;
     const std::uint16_t a = corner[(sides[0] + 1) & 3], b = corner[sides[0]];  // a after the 1st crossing
+    // The pattern's line between a and b where it is one circle or one side of the frame: the
+    // crossings are then solved for, not bisected.
+    const Boundary bd = boundary(cell, corner, a, b);
     // Side midpoints: one crossing per transition side, none on the others.
     Eigen::Vector2d e[2];
     int k = 0;
@@ -540,11 +562,17 @@ class Rasteriser {
       if (sc.mid != c0 && sc.mid != c1) return false;
       if (sc.state == 1) {
         double lo = sc.mid == c0 ? 0.5 : 0.0, hi = sc.mid == c0 ? 1.0 : 0.5;  // class c0 at lo
-        for (int it = 0; it < 9; ++it) {  // to 1/1024 of the side
-          const double m = (lo + hi) / 2;
-          (f(point(m)) == c0 ? lo : hi) = m;
+        double t = 0.0;
+        const Eigen::Vector2d pa = point(0.0), pb = point(1.0);
+        if (bd.kind != Boundary::None && crossing(bd, cell.at(pa.x(), pa.y()), cell.at(pb.x(), pb.y()), lo, hi, t)) {
+          sc.t = static_cast<float>(t);
+        } else {
+          for (int it = 0; it < 9; ++it) {  // to 1/1024 of the side
+            const double m = (lo + hi) / 2;
+            (f(point(m)) == c0 ? lo : hi) = m;
+          }
+          sc.t = static_cast<float>((lo + hi) / 2);
         }
-        sc.t = static_cast<float>((lo + hi) / 2);
         sc.state = 2;
       }
       e[k++] = point(sc.t);
@@ -563,12 +591,21 @@ class Rasteriser {
     constexpr double kMaxSagitta = 0.3;
     const double toward = c_mid == a ? 1.0 : -1.0;  // search direction
     if (f(mid + toward * kMaxSagitta * nrm) == c_mid) return false;
-    double lo = 0, hi = kMaxSagitta;  // along `toward`; class c_mid at lo
-    for (int it = 0; it < 7; ++it) {  // to 0.3/128
-      const double m = (lo + hi) / 2;
-      (f(mid + toward * m * nrm) == c_mid ? lo : hi) = m;
+    double sagitta = 0.0;  // > 0: the edge bulges into b
+    double s_root = 0.0;
+    // Without distortion the bisector is a line of the plane too (the pixel map is projective).
+    if (bd.kind != Boundary::None && !lat_.distorted &&
+        crossing(bd, cell.at(mid.x(), mid.y()), cell.at(mid.x() + toward * kMaxSagitta * nrm.x(), mid.y() + toward * kMaxSagitta * nrm.y()),
+                 0.0, 1.0, s_root)) {
+      sagitta = toward * kMaxSagitta * s_root;
+    } else {
+      double lo = 0, hi = kMaxSagitta;  // along `toward`; class c_mid at lo
+      for (int it = 0; it < 7; ++it) {  // to 0.3/128
+        const double m = (lo + hi) / 2;
+        (f(mid + toward * m * nrm) == c_mid ? lo : hi) = m;
+      }
+      sagitta = toward * (lo + hi) / 2;
     }
-    const double sagitta = toward * (lo + hi) / 2;  // > 0: the edge bulges into b
     // The centre must lie on the side the model says.
     const Eigen::Vector2d centre(0.5, 0.5);
     const double along = (centre - e[0]).dot(chord) / (len * len);
@@ -595,32 +632,141 @@ class Rasteriser {
     return true;
   }
 
-  // The exact coverage of a pixel inside the frame's inner square, where the pattern is the code's
-  // module grid on paper: without distortion the pixel's plane point is projective in its local
-  // coordinates, so a grid line X = c is the image line x - c w = 0 and a module is the pixel
-  // square clipped by four half-planes. The dark modules' clipped areas sum to the black share.
-  // False (shade by edges and samples) with lens distortion, several candidate landmarks, a pixel
-  // reaching out of the inner square, or one that spans more than kMaxCodeCells modules.
+  // A line of the pattern between two inks: a circle about the landmark's centre (the rings, the
+  // paper disc's edge) or a side of the frame's outer square (x = value or y = value).
+  struct Boundary {
+    enum Kind { None, Circle, LineX, LineY } kind = None;
+    double value = 0;  // radius, or the line's coordinate (plane, metres)
+  };
+
+  // The boundary between classes a and b in the current cell, when the pattern there has one: from
+  // the inks on either side and where the cell lies on the plane (away from the notch, whose sides
+  // are radial, and from the frame's corners). The cell must be small against the features (half
+  // the smallest coarse one) so that no second line fits in it.
+  Boundary boundary(const Cell& cell, const std::uint16_t corner[4], std::uint16_t a, std::uint16_t b) const {
+    if (cand_.size() != 1 || a == b) return {};
+    const Prepared& p = lm_[cand_[0]];
+    const PixelMap& m = maps_[cand_[0]];
+    Eigen::Vector2d q[4];
+    int ia = -1, ib = -1;
+    static constexpr double kP[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+    for (int i = 0; i < 4; ++i) {
+      const Eigen::Vector2d c = cell.at(kP[i][0], kP[i][1]);
+      const double w = m.w(c.x(), c.y());
+      if (!(w > 0.0)) return {};
+      q[i] = {m.x(c.x(), c.y()) / w, m.y(c.x(), c.y()) / w};
+      if (corner[i] == a) ia = i;
+      if (corner[i] == b) ib = i;
+    }
+    double extent = 0.0;
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) extent = std::max(extent, (q[i] - q[j]).norm());
+    if (!(extent < 0.5 * p.coarse_feature)) return {};
+    using Ink = marker::Pattern::Ink;
+    const auto ink_of = [](std::uint16_t c) { return c == 0 ? Ink::Outside : static_cast<Ink>((c - 1) % kInks); };
+    const Ink ka = ink_of(a), kb = ink_of(b);
+    const marker::Geometry& g = p.pattern->geometry();
+    const auto pair = [&](Ink x, Ink y) { return (ka == x && kb == y) || (ka == y && kb == x); };
+    const Eigen::Vector2d& pa = q[ia];
+    const Eigen::Vector2d& pb = q[ib];
+    if (pair(Ink::Paper, Ink::Outside)) return {Boundary::Circle, g.extent_radius()};
+    if (pair(Ink::Ring, Ink::Paper)) {
+      // Away from the notch (the sector of +-notch_half_angle about +x, widened by the cell).
+      const double tn = std::tan(g.notch_half_angle);
+      for (const Eigen::Vector2d& v : q)
+        if (v.x() > -2 * extent && std::abs(v.y()) < v.x() * tn + 2 * extent * (1 + tn)) return {};
+      const double r = (ka == Ink::Paper ? pa : pb).norm();
+      if (r < g.s(g.ring_inner_radius)) return {Boundary::Circle, g.s(g.ring_inner_radius)};
+      if (r > g.s(g.ring_outer_radius)) return {Boundary::Circle, g.s(g.ring_outer_radius)};
+      return {};
+    }
+    if (pair(Ink::Black, Ink::Paper)) {
+      // The frame's outer edge: the paper side outside the square, by one coordinate only.
+      const Eigen::Vector2d& pp = ka == Ink::Paper ? pa : pb;
+      const double h = p.frame_half;
+      if (pp.norm() > g.s(g.ring_inner_radius)) return {};
+      if (std::abs(pp.x()) >= h && std::abs(pp.y()) < h - 2 * extent) return {Boundary::LineX, pp.x() > 0 ? h : -h};
+      if (std::abs(pp.y()) >= h && std::abs(pp.x()) < h - 2 * extent) return {Boundary::LineY, pp.y() > 0 ? h : -h};
+    }
+    return {};
+  }
+
+  // Where the pixel-local segment u -> v crosses the boundary, as its fraction t in [lo, hi]: along a
+  // straight segment the plane's homogeneous point is linear, (x, y, w)(t), so a circle is the
+  // quadratic x^2 + y^2 = R^2 w^2 and a line the linear x = c w. False when no (or more than one)
+  // root lies in [lo, hi].
+  bool crossing(const Boundary& bd, const Eigen::Vector2d& u, const Eigen::Vector2d& v, double lo, double hi,
+                double& t) const {
+    const PixelMap& m = maps_[cand_[0]];
+    const double x0 = m.x(u.x(), u.y()), y0 = m.y(u.x(), u.y()), w0 = m.w(u.x(), u.y());
+    const double dx = m.x(v.x(), v.y()) - x0, dy = m.y(v.x(), v.y()) - y0, dw = m.w(v.x(), v.y()) - w0;
+    if (bd.kind == Boundary::LineX || bd.kind == Boundary::LineY) {
+      const double c = bd.value, p0 = bd.kind == Boundary::LineX ? x0 : y0, dp = bd.kind == Boundary::LineX ? dx : dy;
+      const double den = dp - c * dw;
+      if (den == 0.0) return false;
+      t = (c * w0 - p0) / den;
+      return t >= lo && t <= hi;
+    }
+    const double R2 = bd.value * bd.value;
+    const double A = dx * dx + dy * dy - R2 * dw * dw, B = 2.0 * (x0 * dx + y0 * dy - R2 * w0 * dw);
+    const double C = x0 * x0 + y0 * y0 - R2 * w0 * w0;
+    double r1, r2;
+    if (std::abs(A) <= 1e-12 * (std::abs(B) + std::abs(C))) {
+      if (B == 0.0) return false;
+      r1 = r2 = -C / B;
+    } else {
+      const double disc = B * B - 4.0 * A * C;
+      if (disc < 0.0) return false;
+      const double qq = -0.5 * (B + std::copysign(std::sqrt(disc), B));  // the stable pair of roots
+      r1 = qq / A;
+      r2 = qq != 0.0 ? C / qq : r1;
+    }
+    const bool in1 = r1 >= lo && r1 <= hi, in2 = r2 >= lo && r2 <= hi;
+    if (in1 == in2 && !(in1 && std::abs(r1 - r2) < 1e-12)) return false;  // none, or two crossings
+    t = in1 ? r1 : r2;
+    return true;
+  }
+
+  // The exact coverage of a pixel inside the frame's outer square, where the pattern is the frame's
+  // black stroke around the inner square, and inside that the code's module grid on paper: without
+  // distortion the pixel's plane point is projective in its local coordinates, so a line X = c is
+  // the image line x - c w = 0, and a module (or the inner square) is the pixel square clipped by
+  // four half-planes. Paper = the part in the inner square less the dark modules' parts; the rest
+  // is black. False (shade by edges and samples) with lens distortion, several candidate landmarks,
+  // a pixel reaching out of the frame, or one that spans more than kMaxCodeCells modules.
   bool code_pixel(Mix& mix) const {
     if (!code_cells_ || cand_.size() != 1) return false;
     const Prepared& p = lm_[cand_[0]];
     const PixelMap& m = maps_[cand_[0]];
     const double h = p.qr_half, mod = p.fine_feature;
     int r0 = 1 << 30, r1 = -(1 << 30), c0 = 1 << 30, c1 = -(1 << 30);
+    bool all_inner = true;
     for (const std::size_t at : {cur_, cur_ + 1, cur_ + lat_.stride, cur_ + lat_.stride + 1}) {
       const auto [r, c] = ws_.code_cell[at];
-      // A corner outside the inner square, or on another landmark.
+      // A corner outside the frame, or on another landmark.
       if (r == kNoCell || (ws_.cls[at] - 1) / kInks != p.scene_index) return false;
+      all_inner = all_inner && ws_.code_inner[at];
       r0 = std::min<int>(r0, r), r1 = std::max<int>(r1, r), c0 = std::min<int>(c0, c), c1 = std::max<int>(c1, c);
     }
     if ((r1 - r0 + 1) * (c1 - c0 + 1) > kMaxCodeCells) return false;
     const marker::QrSymbol& qr = p.pattern->qr();
     const auto dark = [&](int r, int c) { return r >= 0 && r < qr.size && c >= 0 && c < qr.size && qr.at(r, c); };
-    if (r0 == r1 && c0 == c1) {  // inside one module
+    if (all_inner && r0 == r1 && c0 == c1) {  // inside one module
       mix.add(class_of(p.scene_index, dark(r0, c0) ? marker::Pattern::Ink::Black : marker::Pattern::Ink::Paper), 1.0);
       return true;
     }
-    // The footprint is convex, so the rows and columns it meets are those of its corners.
+    // The part inside the inner square (all of it when its corners are: the footprint is convex).
+    double paper = 1.0;
+    if (!all_inner) {
+      const double q = p.inner_half;
+      Polygon poly;
+      poly.clip(m.x0 + q * m.z0, m.xa + q * m.za, m.xb + q * m.zb);  // X >= -q
+      poly.clip(q * m.z0 - m.x0, q * m.za - m.xa, q * m.zb - m.xb);  // X <= q
+      poly.clip(m.y0 + q * m.z0, m.ya + q * m.za, m.yb + q * m.zb);  // Y >= -q
+      poly.clip(q * m.z0 - m.y0, q * m.za - m.ya, q * m.zb - m.yb);  // Y <= q
+      paper = poly.area();
+    }
+    // The rows and columns the footprint meets are those of its corners.
     double black = 0.0;
     for (int r = r0; r <= r1; ++r) {
       for (int c = c0; c <= c1; ++c) {
@@ -635,7 +781,7 @@ class Rasteriser {
         black += poly.area();
       }
     }
-    black = std::clamp(black, 0.0, 1.0);
+    black = std::clamp(1.0 - paper + black, 0.0, 1.0);  // the stroke's part, and the dark modules'
     if (black > 0.0) mix.add(class_of(p.scene_index, marker::Pattern::Ink::Black), black);
     if (black < 1.0) mix.add(class_of(p.scene_index, marker::Pattern::Ink::Paper), 1.0 - black);
     return true;
@@ -912,6 +1058,7 @@ cv::Mat& expose_into(const camera::Camera& camera, std::span<const SceneLandmark
       p.coarse_feature = smallest_coarse_feature(pat);
       p.qr_half = pat.geometry().s(pat.geometry().qr_side) / 2;
       p.inner_half = pat.geometry().s(pat.geometry().frame_side - 2 * pat.geometry().frame_stroke) / 2;
+      p.frame_half = pat.geometry().side() / 2;
       if (!camera.has_distortion()) {
         // A pixel subtends at most 1/f (plus skew) radians, so its footprint at a plane point P is at
         // most sqrt(2) |P| / (f cos(incidence)) = sqrt(2) |P|^2 / (f d), d = the plane's distance from

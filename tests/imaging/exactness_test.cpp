@@ -1,7 +1,9 @@
 // Sharp renders are exact: ink area, corner positions, no aliasing at any distance, lens distortion.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <iostream>
+#include <vector>
 
 #include "imaging_test_support.hpp"
 #include "qrlandmark/common.hpp"
@@ -144,8 +146,9 @@ TEST(Exactness, FarRendersMatchADenselySupersampledReference) {
 
 TEST(Exactness, CodeModulesMatchABruteForceAreaAverage) {
   // Close up, where the code's modules are several pixels wide and most pixels inside the frame are
-  // crossed by a module edge: every pixel inside the frame's inner square against a 64 x 64 grid of
-  // point samples of the pattern (a pixel = ink + (paper - ink) x its paper fraction).
+  // crossed by a module edge: every pixel inside the frame (its stroke, the quiet zone, the code)
+  // against a 64 x 64 grid of point samples of the pattern (a pixel = ink + (paper - ink) x its paper
+  // fraction).
   const marker::Pattern pattern(kObjectPayload);
   const camera::Camera cam = camera::paper_camera();
   const RenderOptions opt;
@@ -153,7 +156,7 @@ TEST(Exactness, CodeModulesMatchABruteForceAreaAverage) {
   for (const Pose& pose : {Pose{0.6, 25, -10, 15, {20, -10}}, Pose{1.2, -40, 20, 35, {-50, 30}}}) {
     const Eigen::Isometry3d c_T_o = pose_of(pose, cam);
     const cv::Mat img = render(cam, {&pattern, c_T_o}, opt).image;
-    const double inner = pattern.geometry().s(pattern.geometry().frame_side - 2 * pattern.geometry().frame_stroke) / 2;
+    const double inner = pattern.geometry().side() / 2;
     double worst = 0, sum = 0;
     int pixels = 0;
     for (int v = 0; v < img.rows; ++v) {
@@ -186,6 +189,69 @@ TEST(Exactness, CodeModulesMatchABruteForceAreaAverage) {
     std::cout << "[ figure ] " << pose.distance << " m, " << pixels << " pixels inside the frame: render vs "
               << kGrid << "x" << kGrid << " point samples, max |diff| " << worst << " levels, mean " << sum / pixels
               << "\n";
+  }
+}
+
+TEST(Exactness, RingAndDiscEdgesMatchABruteForceAreaAverage) {
+  // The curved edges (the ring's two circles, the notch, the paper disc's rim on the background),
+  // which are integrated as a polygon plus a parabolic segment: every pixel whose footprint lies in
+  // the band of radii 95-165 mm against a 32 x 32 grid of point samples. The worst pixels hold a
+  // corner of the notch (sampled, not integrated); 99.9% are within 1.5 levels.
+  const marker::Pattern pattern(kObjectPayload);
+  const camera::Camera cam = camera::paper_camera();
+  const RenderOptions opt;
+  const marker::Rgb rc = pattern.ring_colour();
+  const double ring_level =
+      opt.ink_level + (opt.paper_level - opt.ink_level) * (0.299 * rc.r + 0.587 * rc.g + 0.114 * rc.b) / 255.0;
+  const auto level = [&](marker::Pattern::Ink ink) {
+    switch (ink) {
+      case marker::Pattern::Ink::Paper: return opt.paper_level;
+      case marker::Pattern::Ink::Black: return opt.ink_level;
+      case marker::Pattern::Ink::Ring: return ring_level;
+      case marker::Pattern::Ink::Outside: break;
+    }
+    return opt.background_level;
+  };
+  constexpr int kGrid = 32;
+  for (const Pose& pose : {Pose{0.7, 25, -10, 15, {20, -10}}, Pose{1.5, -45, 20, 35, {-50, 30}}}) {
+    const Eigen::Isometry3d c_T_o = pose_of(pose, cam);
+    const cv::Mat img = render(cam, {&pattern, c_T_o}, opt).image;
+    double worst = 0, sum = 0;
+    int pixels = 0;
+    std::vector<double> diffs;
+    for (int v = 0; v < img.rows; ++v) {
+      for (int u = 0; u < img.cols; ++u) {
+        bool inside = true;
+        for (const auto& [du, dv] : {std::pair{-0.5, -0.5}, {0.5, -0.5}, {-0.5, 0.5}, {0.5, 0.5}}) {
+          const double r = test::plane_point(cam, c_T_o, u + du, v + dv).norm();
+          inside = inside && r > 0.095 && r < 0.165;
+        }
+        if (!inside) continue;
+        double expected = 0;
+        for (int j = 0; j < kGrid; ++j) {
+          for (int i = 0; i < kGrid; ++i) {
+            const Eigen::Vector2d q =
+                test::plane_point(cam, c_T_o, u - 0.5 + (i + 0.5) / kGrid, v - 0.5 + (j + 0.5) / kGrid);
+            expected += level(pattern.ink(q.x(), q.y()));
+          }
+        }
+        expected /= kGrid * kGrid;
+        const double diff = std::abs(img.at<std::uint8_t>(v, u) - expected);
+        worst = std::max(worst, diff);
+        sum += diff;
+        diffs.push_back(diff);
+        ++pixels;
+      }
+    }
+    ASSERT_GT(pixels, 2000) << pose.distance << " m";
+    std::sort(diffs.begin(), diffs.end());
+    const double p999 = diffs[static_cast<std::size_t>(0.999 * (diffs.size() - 1))];
+    EXPECT_LE(p999, 1.5) << pose.distance << " m";
+    EXPECT_LE(worst, 10.0) << pose.distance << " m";
+    EXPECT_LT(sum / pixels, 0.1) << pose.distance << " m";
+    std::cout << "[ figure ] " << pose.distance << " m, " << pixels << " pixels on the rings and the disc's rim: render vs "
+              << kGrid << "x" << kGrid << " point samples, max |diff| " << worst << " levels, 99.9th percentile " << p999
+              << ", mean " << sum / pixels << "\n";
   }
 }
 
