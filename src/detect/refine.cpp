@@ -44,7 +44,7 @@ struct Problem {
         if (std::abs(den) > 1e-12 && nt / den > 0) {
           const Eigen::Vector3d xc = (nt / den) * d;
           const Eigen::Vector3d xo = R.transpose() * (xc - t);
-          const double rr = std::hypot(xo.x(), xo.y());
+          const double rr = std::sqrt(xo.x() * xo.x() + xo.y() * xo.y());  // (metres: no overflow to guard)
           if (rr > 1e-9) {
             // d pixel / d X_c (pinhole), times the radial direction in the plane.
             const Eigen::Vector3d dir_c = R * Eigen::Vector3d(xo.x() / rr, xo.y() / rr, 0);
