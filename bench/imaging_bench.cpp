@@ -7,6 +7,7 @@
 
 #include "qrlandmark/common.hpp"
 #include "qrlandmark/imaging.hpp"
+#include "qrlandmark/sim.hpp"
 
 namespace {
 
@@ -51,12 +52,8 @@ void BM_RenderServo(benchmark::State& state) {
   const double distance = static_cast<double>(state.range(0)) / 100.0;
   const imaging::SceneLandmark lm{
       &pattern, imaging::view_pose(distance, deg2rad(20), deg2rad(3), deg2rad(1), {15.0, -6.0})};
-  imaging::RenderOptions o;
-  o.noise_sigma = 2.0;
-  o.defocus_sigma_px = 0.4;
-  o.min_samples_per_axis = 2;
-  o.max_samples_per_axis = 4;
-  o.motion_blur_px = 1.5;
+  imaging::RenderOptions o = sim::Options::default_render();
+  o.motion_blur_px = 1.5;  // what the loop's linear blur gives at ~0.2 m/s near the landmark
   o.motion_blur_angle_rad = 0.3;
   std::uint64_t seed = 0;
   for (auto _ : state) {

@@ -183,7 +183,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   std::vector<Coarse> coarse;
   // Level 0 is smoothed for the threshold only (sensor noise would fray the contours); the higher
   // levels are smoothed by the pyramid itself. Edges are always measured on the original image.
-  cv::Mat level;
+  cv::Mat level = gray;
   // A level covers outer radii [rmin, 1.15 rmax] 2^L px; one wholly outside the searched range
   // [min_ring_radius_px, max_ring_radius_px] is skipped (its pyramid image is still made, for the
   // next), and coarse candidates outside it are dropped.
@@ -192,13 +192,6 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     return rmax * 1.15 * f < options.min_ring_radius_px ||
            (options.max_ring_radius_px > 0 && rmin * f > options.max_ring_radius_px);
   };
-  const int rows0 = gray.rows, cols0 = gray.cols;
-  const bool top0 = std::min(cols0, rows0) / 2 < 2 * kLevelMaxRadius + 4;
-  if (!skipped(0, options.min_ring_radius_px, top0 ? 0.5 * std::min(cols0, rows0) / ratio : kLevelMaxRadius)) {
-    cv::GaussianBlur(gray, level, cv::Size(3, 3), 0.8);
-  } else {
-    level = gray;
-  }
   for (int L = 0;; ++L) {
     // The smallest block adaptiveThreshold takes is 3 px; a level (or image) narrower than 4 px holds
     // no ring anyway. (Found by fuzz_detect_raw: a 1 x 225 image threw from OpenCV.)
@@ -215,6 +208,11 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       cv::pyrDown(L == 0 ? gray : level, next);
       level = next;
       continue;
+    }
+    if (L == 0) {  // (into its own buffer: `level` still shares the caller's image)
+      cv::Mat smoothed;
+      cv::GaussianBlur(gray, smoothed, cv::Size(3, 3), 0.8);
+      level = smoothed;
     }
     cv::Mat bin;
     const int block = 2 * static_cast<int>(std::ceil(rmax)) + 1;
