@@ -433,7 +433,7 @@ Report write_report(const std::filesystem::path& dir, const Plan& plan, const st
       }
     }
     md << "- median rotation error <= 0.5x AprilTag d1's where both reach (frame and AprilTag d1 >= 50%): "
-       << (n > 0 && met == n ? "**met**" : "**not met**") << " in " << met << " of " << n << " cells (worst ratio "
+       << (n > 0 && met == n ? "**met**" : "**not met**") << ": met in " << met << " of " << n << " cells (worst ratio "
        << fixed(worst, 2) << " in " << worst_cell << ")\n";
   }
   {

@@ -219,14 +219,8 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       jin.landmark_corners = P;
       jin.corners = frame->corners_undistorted;
       jin.corner_sigma = sig;
-      auto undist = [&](const std::vector<Eigen::Vector2d>& pts) {
-        std::vector<Eigen::Vector2d> u;
-        u.reserve(pts.size());
-        for (const auto& p : pts) u.push_back(p);
-        return u;
-      };
-      jin.outer_edge = undist(ring.outer_edge);
-      jin.inner_edge = undist(ring.inner_edge);
+      jin.outer_edge = ring.outer_edge;  // (the image is undistorted already: step 0)
+      jin.inner_edge = ring.inner_edge;
       jin.outer_radius = g.s(g.ring_outer_radius);
       jin.inner_radius = g.s(g.ring_inner_radius);
       jin.edge_sigma = std::max(0.05, ring.outer.fit_rms_px);
