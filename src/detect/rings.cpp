@@ -419,10 +419,15 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
           continue;
         }
         rc.inner = *inner;
-        if (auto c = concentric_center(ellipse_conic(rc.outer), ellipse_conic(rc.inner));
-            c && (*c - rc.outer.center).norm() < 0.1 * r + 0.5) {
-          rc.center_px = *c;
-        }
+        // The ellipses' centres lie off the rings' centre by a perspective shift that grows as the
+        // radius squared: extrapolated to radius 0 they give the centre to first order, the check on
+        // the exact pole of the vanishing line (which noise in the two fits can throw off) and the
+        // fallback.
+        const Eigen::Vector2d first_order =
+            rc.outer.center - (rc.outer.center - inner->center) / (1.0 - ratio * ratio);
+        const double shift = (rc.outer.center - first_order).norm();
+        const auto pole = concentric_center(ellipse_conic(rc.outer), ellipse_conic(rc.inner));
+        rc.center_px = pole && (*pole - first_order).norm() < 0.5 + 0.2 * shift ? *pole : first_order;
       } else {
         rc.inner_edge.clear();
       }

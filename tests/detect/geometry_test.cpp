@@ -2,11 +2,13 @@
 // cv::fitEllipseDirect, the same algorithm (Fitzgibbon et al.), on noisy arcs and whole ellipses.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "../../src/detect/internal.hpp"
+#include "qrlandmark/imaging.hpp"
 
 namespace qrl::detect::internal {
 namespace {
@@ -71,6 +73,29 @@ TEST(DirectEllipseFit, RefusesTooFewOrDegeneratePoints) {
   EXPECT_FALSE(direct_ellipse_fit(line).has_value());
   std::vector<Eigen::Vector2d> same(10, Eigen::Vector2d(3, 4));
   EXPECT_FALSE(direct_ellipse_fit(same).has_value());
+}
+
+// The image of the rings' centre under strong perspective: the ellipses' own centres are 0.8 px (3 m,
+// 30 deg) to 15 px (0.7 m, 60 deg) off it. The pole of the vanishing line, computed in pixel
+// coordinates, was 1.6-2.8 px off at 3 m and failed its check at 0.7 m (the ellipse centre, 15 px
+// off, was used); in coordinates normalised on the outer ellipse it is within 0.05 px.
+TEST(ConcentricCenter, IsTheRingsCentreUnderStrongPerspective) {
+  const camera::Camera cam = camera::paper_camera();
+  const marker::Pattern pattern("Ob_Mark:001fridge  060*070*180cup     ,bottle  ,milk    kitchen cold    ,white   ,tall    000");
+  struct View {
+    double distance, yaw_deg, roll_deg;
+  };
+  for (const View v : {View{0.7, 60, 20}, View{0.7, 60, 200}, View{1.5, 45, 70}, View{3.0, 30, 0}, View{3.0, 30, 130}}) {
+    const imaging::SceneLandmark lm{&pattern, imaging::view_pose(v.distance, v.yaw_deg * M_PI / 180, 0.02, v.roll_deg * M_PI / 180)};
+    const imaging::Rendered r = imaging::render(cam, lm);
+    const std::vector<RingCandidate> rings = find_rings(r.image, Options{}, nullptr);
+    ASSERT_EQ(rings.size(), 1u) << v.distance << " m, " << v.yaw_deg << " deg";
+    const RingCandidate& ring = rings[0];
+    ASSERT_GT(ring.inner.points, 0);
+    const Eigen::Vector2d truth = r.truth[0].ring_center_px;
+    EXPECT_GT((ring.outer.center - truth).norm(), 0.5) << "the view should shift the ellipse's centre";
+    EXPECT_LT((ring.center_px - truth).norm(), 0.1) << v.distance << " m, " << v.yaw_deg << " deg, roll " << v.roll_deg;
+  }
 }
 
 }  // namespace
