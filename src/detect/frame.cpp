@@ -276,7 +276,12 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
   const double stroke_px = expected_side * g.frame_stroke / g.frame_side;
   double search = std::clamp(0.6 * stroke_px + 1.0, 1.5, 8.0);
   if (predicted) search = std::max(search, 0.08 * expected_side + 1.0);
-  std::array<Line, 4> lines;
+  // A thin stroke (far away): the crossing of the level halfway between ink and paper instead of
+  // find_edge's centroid, which the stroke's inner edge pulls outward (as the ring's margin, rings.cpp).
+  const bool thin_stroke = stroke_px < kThinBandPx && stroke_px >= kMinBandPx;
+  std::array<Line, 4> lines, level_lines;
+  bool use_level_lines = thin_stroke;
+  const double level = 0.5 * (ring.ink_level + ring.paper_level);
   FrameFit fit;
   double rms_sum = 0;
   for (int i = 0; i < 4; ++i) {
@@ -286,7 +291,10 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
     Eigen::Vector2d n(-t.y(), t.x());
     if (n.dot(0.5 * (a + b) - qc) < 0) n = -n;  // outward
     const int k = std::clamp(static_cast<int>(len / 1.0), 6, 80);
-    std::vector<Eigen::Vector2d> pts;
+    // The stroke's width across this side, from the length of the sides next to it.
+    const double side_stroke_px = (q[(i + 2) % 4] - b).norm() * g.frame_stroke / g.frame_side;
+    const bool thin = thin_stroke && side_stroke_px >= kMinForeshortenedBandPx;
+    std::vector<Eigen::Vector2d> pts, level_pts;
     for (int j = 0; j < k; ++j) {
       const double f = 0.12 + 0.76 * (j + 0.5) / k;
       const Eigen::Vector2d p = a + f * (b - a);
@@ -294,18 +302,27 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
       auto hit = find_edge(gray, p, n, -search, search, 0.25);
       if (!hit || hit->strength < 0.1 * (ring.paper_level - ring.ink_level)) continue;
       pts.push_back(to_undistorted(cam, p + hit->s * n));
+      const auto x = thin ? level_crossing(gray, p, n, hit->s, 1.0, level) : std::nullopt;
+      level_pts.push_back(to_undistorted(cam, p + (x ? *x : hit->s) * n));
     }
     auto line = fit_line(pts);
     if (!line) return fail("frame: a side has too few edge points");
     lines[i] = *line;
     rms_sum += line->rms * line->rms;
     fit.edge_points += line->count;
+    auto level_line = fit_line(level_pts);
+    if (level_line && level_line->rms <= std::max(0.3, 1.5 * line->rms)) {
+      level_lines[i] = *level_line;
+    } else {
+      use_level_lines = false;
+    }
   }
   fit.line_rms_px = std::sqrt(rms_sum / 4);
   // A frame's straight sides give edge points within a few tenths of a pixel of their lines (at most
   // 0.2 px in 300 random scenes with blur to 1.5 px and noise to 6 levels); a quad laid over the
   // QR modules from a misfitted ring (a close ring running out of view) is off by pixels.
   if (fit.line_rms_px > 1.0) return fail("frame: the sides' edge points are not on lines (rms above 1 px)");
+  if (use_level_lines) lines = level_lines;
   std::array<Eigen::Vector2d, 4> c;  // corner i between sides i-1 and i, i.e. at q[i]
   std::array<double, 4> csig;
   for (int i = 0; i < 4; ++i) {

@@ -85,6 +85,29 @@ std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, 
   return EdgeHit{s0 + (best + offset) * step, best_d};
 }
 
+std::optional<double> level_crossing(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
+                                     double s_near, double half_width, double level) {
+  constexpr double kStep = 0.125;
+  const int half = std::max(1, static_cast<int>(std::ceil(half_width / kStep)));
+  const auto at = [&](int k) {
+    const double s = s_near + k * kStep;
+    return sample(gray, p.x() + s * n.x(), p.y() + s * n.y());
+  };
+  double prev = at(-half), best = std::numeric_limits<double>::infinity();
+  if (std::isnan(prev)) return std::nullopt;
+  for (int k = -half + 1; k <= half; ++k) {
+    const double v = at(k);
+    if (std::isnan(v)) return std::nullopt;
+    if (prev < level && v >= level) {
+      const double s = (k - 1 + (level - prev) / (v - prev)) * kStep;
+      if (std::abs(s) < std::abs(best)) best = s;
+    }
+    prev = v;
+  }
+  if (!std::isfinite(best)) return std::nullopt;
+  return s_near + best;
+}
+
 std::optional<Ellipse> direct_ellipse_fit(const std::vector<Eigen::Vector2d>& pts) {
   // Fitzgibbon, Pilu & Fisher's direct least-squares ellipse fit in the numerically stable form of
   // Halir & Flusser (1998), on centred and scaled points. It is the algorithm of cv::fitEllipseDirect

@@ -56,6 +56,22 @@ struct EdgeHit {
 std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n, double s0,
                                  double s1, double step = 0.5);
 
+// Level crossings instead of find_edge's centroids for the edges next to a thin band (the ring's
+// white margin, the frame's black stroke, both about 8 mm): where the band is under kThinBandPx wide,
+// at least kMinBandPx wide unforeshortened (1 px at 7 m, 1.5 px at 4.5 m with the paper
+// camera) and kMinForeshortenedBandPx across the edge itself (docs/detect.md, "thin bands").
+inline constexpr double kThinBandPx = 3.0;
+inline constexpr double kMinBandPx = 1.0;
+inline constexpr double kMinForeshortenedBandPx = 0.7;
+
+// The crossing of `level` from below to above along p + s n nearest s_near, within s_near +- half_width
+// (sampled every 1/8 px, linear between samples); empty when there is none. Where the next edge is a
+// pixel or two away (a thin stroke or margin) it truncates the derivative's peak on one side and
+// moves find_edge's centroid towards the band by up to a few tenths of a pixel; the crossing of the
+// level halfway between the two sides' levels stays within a few hundredths of the edge.
+std::optional<double> level_crossing(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
+                                     double s_near, double half_width, double level);
+
 // ---- step 1: rings
 struct RingCandidate {
   Ellipse outer, inner;                       // refined on the full-resolution image

@@ -402,6 +402,27 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     }
     rc.ink_level = ring_level;
     rc.paper_level = std::max(outside_level, inner_high);
+    // Far away the white margin outside the ring is a pixel or two wide: the step from it to the
+    // surroundings truncates the outer edge's derivative peak on its outer side, and the peak's
+    // centroid moves inward (0.07 px head-on at 4.5 m, 0.19 px along the minor axis at 60 deg yaw),
+    // more where the ring is foreshortened, which tilts the pose. There the outer edge's points for
+    // the pose are the crossings of the level halfway between ink and paper, which the margin's far
+    // side hardly moves (docs/detect.md, "thin bands"); the ring's tests keep the fitted ellipse.
+    const double margin_major = rc.outer.semi_major * g.margin / g.ring_outer_radius;
+    const double margin_minor = rc.outer.semi_minor * g.margin / g.ring_outer_radius;
+    if (margin_major < kThinBandPx && margin_major >= kMinBandPx && margin_minor >= kMinForeshortenedBandPx) {
+      const double halfway = 0.5 * (ring_level + inner_high);
+      const int n = edge_samples(rc.outer);
+      std::vector<Eigen::Vector2d> xpts, xin;
+      for (int i = 0; i < n; ++i) {
+        Eigen::Vector2d nrm;
+        const Eigen::Vector2d p = ellipse_point(rc.outer, 2 * M_PI * i / n, &nrm);
+        if (auto s = level_crossing(gray, p, nrm, 0.0, 1.5, halfway)) xpts.push_back(p + *s * nrm);
+      }
+      if (auto xf = fit_ellipse(xpts, std::max(0.5, 0.05 * width), &xin); xf && xf->points >= 0.65 * n) {
+        rc.outer_edge = std::move(xin);
+      }
+    }
     // Inner edge, from the standard ratio: dark outside it.
     Ellipse guess = shrink(rc.outer, ratio, rc.outer.center);
     std::vector<Eigen::Vector2d> ipts =

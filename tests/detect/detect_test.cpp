@@ -134,6 +134,35 @@ TEST(Detect, FarAwayOnlyRings) {
   EXPECT_NEAR(d.landmarks[0].range_m, 15.0, 1.5);
 }
 
+// 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
+// foreshortened sides): the edge just behind each truncates its edge's derivative peak, whose
+// centroid then pulls the frame's sides outward and the ring's outer edge inward by 0.1-0.5 px, and
+// the pose tilts (docs/detect.md, "thin bands"). Measured on these views (median of 6 rolls): the
+// worst corner 0.015 px and the rotation 0.065 deg, against 0.086 px and 0.26 deg with the centroids
+// alone. (A side aligned with the pixel grid, roll 0, keeps one phase all along and with it the
+// crossing's phase error of up to ~0.1 px: 0.07 px, 0.24 deg there.)
+TEST(Detect, ThinBandsFarAwayLeaveTheCornersAndThePoseUnbiased) {
+  Scene s;
+  std::vector<double> rotation_deg, corner_px;
+  for (double roll : {0.0, 50.0, 100.0, 150.0, 200.0, 250.0}) {
+    auto r = s.render(4.5, 30, {}, 2.0, roll);
+    qrl::detect::Options o;
+    o.decode = false;
+    auto d = qrl::detect::detect(r.image, s.cam, o);
+    ASSERT_EQ(d.landmarks.size(), 1u) << "roll " << roll;
+    const auto& lm = d.landmarks[0];
+    ASSERT_TRUE(lm.pose.has_value()) << "roll " << roll;
+    corner_px.push_back(max_corner_error(lm, r.truth[0]));
+    rotation_deg.push_back(qrl::pose::rotation_error(lm.pose->best.cam_T_landmark, r.truth[0].cam_T_landmark) * 180 / M_PI);
+  }
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  };
+  EXPECT_LT(median(corner_px), 0.04);
+  EXPECT_LT(median(rotation_deg), 0.12);
+}
+
 TEST(Detect, NothingOnClutter) {
   Scene s;
   qrl::imaging::RenderOptions opt;

@@ -75,6 +75,52 @@ TEST(DirectEllipseFit, RefusesTooFewOrDegeneratePoints) {
   EXPECT_FALSE(direct_ellipse_fit(same).has_value());
 }
 
+// A step from ink to paper with the next edge `band_px` beyond it (paper to a mid-grey surround), as
+// the ring's outer edge with its white margin or the frame's stroke far away: pixels are exact area
+// averages of the three levels. find_edge's derivative centroid is pulled off the edge by the near
+// step; the crossing of the level halfway between ink and paper is not.
+TEST(LevelCrossing, StaysOnAnEdgeWhoseNeighbourIsAPixelAway) {
+  constexpr double kInk = 30, kPaper = 220, kSurround = 128;
+  const auto render_row = [&](double edge, double band_px) {
+    cv::Mat img(5, 40, CV_8UC1);
+    for (int x = 0; x < img.cols; ++x) {
+      // Share of pixel [x - 0.5, x + 0.5] in each region.
+      const auto overlap = [&](double a, double b) { return std::clamp(std::min(b, x + 0.5) - std::max(a, x - 0.5), 0.0, 1.0); };
+      const double v = kInk * overlap(-1e9, edge) + kPaper * overlap(edge, edge + band_px) + kSurround * overlap(edge + band_px, 1e9);
+      img.col(x).setTo(cv::Scalar(std::lround(v)));
+    }
+    return img;
+  };
+  for (double band : {1.0, 1.6, 2.5}) {
+    double centroid_bias = 0, crossing_bias = 0, crossing_max = 0;
+    const int phases = 16;
+    for (int k = 0; k < phases; ++k) {
+      const double edge = 19.5 + static_cast<double>(k) / phases;
+      const cv::Mat img = render_row(edge, band);
+      const Eigen::Vector2d p(19.5, 2.0), n(1.0, 0.0);
+      const auto hit = find_edge(img, p, n, -3.0, 3.0, 0.25);
+      ASSERT_TRUE(hit.has_value());
+      const auto x = level_crossing(img, p, n, hit->s, 1.0, 0.5 * (kInk + kPaper));
+      ASSERT_TRUE(x.has_value()) << "band " << band << " edge " << edge;
+      centroid_bias += (p.x() + hit->s - edge) / phases;
+      crossing_bias += (p.x() + *x - edge) / phases;
+      crossing_max = std::max(crossing_max, std::abs(p.x() + *x - edge));
+    }
+    // Rounding to 8 bits and linear interpolation between pixel centres leave a phase-dependent
+    // error of up to ~0.09 px (0.17 px where one pixel spans the whole band) that averages out along
+    // an edge. Measured: centroid bias -0.166 / -0.062 / -0.003 px at bands 1 / 1.6 / 2.5 px,
+    // crossing bias +0.025 / 0.000 / 0.000 px.
+    EXPECT_LT(std::abs(crossing_bias), 0.03) << "band " << band;
+    EXPECT_LT(crossing_max, band < 1.5 ? 0.2 : 0.1) << "band " << band;
+    if (band < 2) {
+      EXPECT_LT(centroid_bias, -0.05) << "band " << band << ": the centroid is pulled towards the ink here";
+    }
+  }
+  // No crossing of a level that the profile never reaches.
+  const cv::Mat flat(5, 40, CV_8UC1, cv::Scalar(100));
+  EXPECT_FALSE(level_crossing(flat, {19.5, 2.0}, {1.0, 0.0}, 0.0, 1.0, 125.0).has_value());
+}
+
 // The image of the rings' centre under strong perspective: the ellipses' own centres are 0.8 px (3 m,
 // 30 deg) to 15 px (0.7 m, 60 deg) off it. The pole of the vanishing line, computed in pixel
 // coordinates, was 1.6-2.8 px off at 3 m and failed its check at 0.7 m (the ellipse centre, 15 px
