@@ -156,18 +156,17 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
     // Fully in view and not read in any orientation, such a "ring" is a QR code's finder pattern
     // (a square ring around a square core, with a light diagonal in every quadrant) seen close up
     // inside a landmark whose own ring is out of view: it is dropped, not reported 10x further away.
-    // Only for candidates that claim 2 m or more: a finder pattern (7 modules of a 110 mm code) seen
-    // from 0.3 m or more, where the frame still fits the view, claims 2.7 m or more; and large rings
-    // close up can show a second bright arc where a strongly tilted ring's fit grazes the white band
-    // (2 of 600 dump scenes at 0.63-0.66 m, yaw 60 deg, frames right) and keep their notch's labels.
-    const bool unique_notch = lm.range_m < kPhantomMinRange ||
-                              frame->notch_second_contrast < kMaxSecondNotch * frame->notch_contrast;
+    // Dropped only when it claims 2 m or more: a finder pattern (7 modules of a 110 mm code) seen
+    // from 0.3 m or more, where the frame still fits the view, claims 2.7 m or more. A large ring
+    // close up with a second bright arc (its fit grazing the white band where a strongly tilted ring
+    // runs out of view) is a landmark, and its labels come from the read like the others': trusting
+    // its notch labelled the corners a quarter or half turn off in 21 of the 40 sweep images at 0.5 m
+    // and yaw 45-70 deg, sharp (notch 1.0, second arc 0.99 of the contrast); not read, it stays at the
+    // rings.
+    const bool unique_notch = frame->notch_second_contrast < kMaxSecondNotch * frame->notch_contrast;
     if ((ring.in_view < kFullyInView && !other_notch_places_in_view()) || !unique_notch) {
-      if (!options.decode) {
-        if (rejected) rejected->push_back({ring.center_px, "frame: orientation notch out of view or not unique, labels unconfirmed without decoding"});
-        out.landmarks.push_back(std::move(lm));
-        continue;
-      }
+      // (Read for the labels also when the caller does not want the text, decode = false: a pose
+      // from unconfirmed labels can be a quarter turn off. The text is then not reported.)
       t = Clock::now();
       internal::FrameFit turned = *frame;
       for (int k = 0; k < 4 && !early_read; ++k) {
@@ -185,7 +184,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       }
       out.timing.read += ms_since(t);
       if (!early_read) {
-        if (ring.in_view >= kFullyInView && !unique_notch) {
+        if (ring.in_view >= kFullyInView && !unique_notch && lm.range_m >= kPhantomMinRange) {
           if (rejected) rejected->push_back({ring.center_px, "rings: no unique orientation notch and no code read (a QR finder pattern)"});
           continue;
         }

@@ -349,6 +349,33 @@ TEST(Detect, CloseUpWithTheRingOutOfViewIsReadWithTheRightLabels) {
 // unreported, but nothing else may be: a finder pattern of its code has the radial profile of a ring
 // along its sides and would claim a landmark 6-8 m away (it has no unique notch: a light diagonal in
 // every quadrant, and its code is never read).
+// 0.5 m away at 60 deg of yaw the ring runs out of view and its fit grazes the white band: the
+// ring's inner half shows a second bright arc as bright as the notch (0.99 of it). The notch then
+// does not fix the labels; the read does. Trusting the notch put the corners 170-230 px off (a
+// quarter turn) in these two views from the detector sweep. With decode = false the read still runs
+// for the labels (before, such a caller got no pose there).
+TEST(Detect, CloseTiltedRingWithASecondBrightArcIsLabelledByTheRead) {
+  Scene s;
+  for (const auto& [pitch, roll] : {std::pair{2.694, 56.97}, std::pair{4.892, 61.17}}) {
+    auto r = s.render(0.5, 60, {}, pitch, roll);
+    auto d = qrl::detect::detect(r.image, s.cam);
+    ASSERT_EQ(d.landmarks.size(), 1u) << "roll " << roll;
+    const auto& lm = d.landmarks[0];
+    EXPECT_EQ(lm.stage, qrl::detect::Stage::Decoded) << "roll " << roll << ": " << lm.read_error;
+    if (lm.stage != qrl::detect::Stage::Rings) {
+      EXPECT_LT(max_corner_error(lm, r.truth[0]), 0.5) << "roll " << roll;
+    }
+    // A caller that does not want the text (a servo loop) still gets the labels from the read.
+    qrl::detect::Options pose_only;
+    pose_only.decode = false;
+    auto p = qrl::detect::detect(r.image, s.cam, pose_only);
+    ASSERT_EQ(p.landmarks.size(), 1u) << "roll " << roll;
+    EXPECT_EQ(p.landmarks[0].stage, qrl::detect::Stage::Frame) << "roll " << roll;
+    EXPECT_TRUE(p.landmarks[0].payload_text.empty());
+    EXPECT_LT(max_corner_error(p.landmarks[0], r.truth[0]), 0.5) << "roll " << roll;
+  }
+}
+
 TEST(Detect, AtArmsLengthNoFinderPatternPassesAsALandmark) {
   Scene s;
   int views = 0, phantoms = 0;
