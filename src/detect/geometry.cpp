@@ -213,16 +213,17 @@ std::optional<Ellipse> fit_ellipse(std::vector<Eigen::Vector2d>& points, double 
 std::optional<Eigen::Vector2d> concentric_center(const Eigen::Matrix3d& outer_px, const Eigen::Matrix3d& inner_px) {
   // In pixel coordinates a conic's entries lie orders of magnitude apart (quadratic ~1/a^2, constant
   // ~|c|^2/a^2 for a centre c hundreds of pixels out) and the eigenproblems below lost the vanishing
-  // line in rounding: the pole came out 1.6-2.8 px off at 3 m, 30 deg, and 15 px at 0.7 m, 60 deg.
+  // line in rounding: the pole came out 1.6-2.8 px off at 3 m, 30 deg, and at 0.7 m, 60 deg so far
+  // off that the caller's check rejected it.
   // So work in coordinates centred on the outer ellipse and scaled by the geometric mean of its
   // semi-axes: x = Tinv x_n, C_n = Tinv^T C Tinv.
   const Eigen::Matrix2d A = outer_px.topLeftCorner<2, 2>();
   Eigen::FullPivLU<Eigen::Matrix2d> alu(A);
   if (!alu.isInvertible()) return std::nullopt;
   const Eigen::Vector2d c0 = -alu.solve(outer_px.topRightCorner<2, 1>());
-  const double det = std::sqrt(std::abs(A.determinant()));
+  const double root_det = std::sqrt(std::abs(A.determinant()));
   const double f = std::abs(c0.dot(A * c0) + 2 * outer_px.topRightCorner<2, 1>().dot(c0) + outer_px(2, 2));
-  const double scale = (det > 0 && f > 0) ? std::sqrt(det / f) : 1.0;  // 1 / (geometric mean of the semi-axes)
+  const double scale = (root_det > 0 && f > 0) ? std::sqrt(root_det / f) : 1.0;  // 1 / geometric mean of the semi-axes
   Eigen::Matrix3d Tinv = Eigen::Matrix3d::Identity();  // x = Tinv x_n
   Tinv(0, 0) = Tinv(1, 1) = 1.0 / scale;
   Tinv.topRightCorner<2, 1>() = c0;
