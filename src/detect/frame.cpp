@@ -302,19 +302,23 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
       auto hit = find_edge(gray, p, n, -search, search, 0.25);
       if (!hit || hit->strength < 0.1 * (ring.paper_level - ring.ink_level)) continue;
       pts.push_back(to_undistorted(cam, p + hit->s * n));
-      const auto x = thin ? level_crossing(gray, p, n, hit->s, 1.0, level) : std::nullopt;
-      level_pts.push_back(to_undistorted(cam, p + (x ? *x : hit->s) * n));
+      if (thin_stroke) {
+        const auto x = thin ? level_crossing(gray, p, n, hit->s, 1.0, level) : std::nullopt;
+        level_pts.push_back(to_undistorted(cam, p + (x ? *x : hit->s) * n));
+      }
     }
     auto line = fit_line(pts);
     if (!line) return fail("frame: a side has too few edge points");
     lines[i] = *line;
     rms_sum += line->rms * line->rms;
     fit.edge_points += line->count;
-    auto level_line = fit_line(level_pts);
-    if (level_line && level_line->rms <= std::max(0.3, 1.5 * line->rms)) {
-      level_lines[i] = *level_line;
-    } else {
-      use_level_lines = false;
+    if (use_level_lines) {
+      auto level_line = fit_line(level_pts);
+      if (level_line && level_line->rms <= std::max(0.3, 1.5 * line->rms)) {
+        level_lines[i] = *level_line;
+      } else {
+        use_level_lines = false;
+      }
     }
   }
   fit.line_rms_px = std::sqrt(rms_sum / 4);
