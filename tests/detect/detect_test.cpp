@@ -345,10 +345,6 @@ TEST(Detect, CloseUpWithTheRingOutOfViewIsReadWithTheRightLabels) {
   EXPECT_GE(decoded, 7) << "of " << views;
 }
 
-// Closer still (0.38-0.45 m) neither the ring nor its hole fits the 480 rows. The landmark may then go
-// unreported, but nothing else may be: a finder pattern of its code has the radial profile of a ring
-// along its sides and would claim a landmark 6-8 m away (it has no unique notch: a light diagonal in
-// every quadrant, and its code is never read).
 // 0.5 m away at 60 deg of yaw the ring runs out of view and its fit grazes the white band: the
 // ring's inner half shows a second bright arc as bright as the notch (0.99 of it). The notch then
 // does not fix the labels; the read does. Trusting the notch put the corners 170-230 px off (a
@@ -376,6 +372,10 @@ TEST(Detect, CloseTiltedRingWithASecondBrightArcIsLabelledByTheRead) {
   }
 }
 
+// Closer still (0.38-0.45 m) neither the ring nor its hole fits the 480 rows. The landmark may then go
+// unreported, but nothing else may be: a finder pattern of its code has the radial profile of a ring
+// along its sides and would claim a landmark 6-8 m away (it has no unique notch: a light diagonal in
+// every quadrant, and its code is never read).
 TEST(Detect, AtArmsLengthNoFinderPatternPassesAsALandmark) {
   Scene s;
   int views = 0, phantoms = 0;
