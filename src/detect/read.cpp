@@ -4,8 +4,10 @@
 // the image: for each possible version the module centres are sampled (bilinear, through the lens
 // model), classified by a two-class threshold (global, then blended with the local neighbourhood for
 // blurred images), redrawn as a clean symbol and decoded by zxing-cpp as a pure code. This reads
-// codes at under 2 px per module and at steep angles, where zxing-cpp's own detector gives up; the
-// raw region is also given to zxing-cpp as a fallback.
+// codes at under 2 px per module and at steep angles, where zxing-cpp's own detector gives up.
+// Three passes, cheapest first: the modules sampled one by one; for a blurred image the same on the
+// symbol's region deconvolved by the measured blur (Wiener); for modules under 3 px the joint
+// least-squares solve of all modules (docs/detect.md, step 4).
 #define ZX_USE_UTF8 1
 #include <ZXing/ReadBarcode.h>
 
@@ -208,6 +210,48 @@ std::vector<double> deconvolved_modules(const cv::Mat& gray, const ToPlane& to_p
   return out;
 }
 
+
+// Blur below this (Gaussian sigma, px) is left to the local threshold; above it the symbol's region
+// is also read deconvolved.
+constexpr double kMinDeblurSigmaPx = 0.7;
+// The Wiener filter's noise-to-signal power ratio: the gain at a frequency whose blur transfer is h
+// is h / (h^2 + K), at most 1 / (2 sqrt K) = 5 for 0.01.
+constexpr double kWienerNoiseToSignal = 0.01;
+// The joint solve of the modules is not tried where the blur (sigma) exceeds this many modules: the
+// module pattern's contrast at its fundamental frequency is then under exp(-pi^2 / 2 x 0.65^2) = 12%
+// of the ink-paper step. In the probes no such image read (1 px of blur at 1.6-1.8 m, 0.69-0.78
+// modules; 2 px at 0.9-1.8 m, 0.78-1.6), and the sparse solve grew to 0.2-1 s a frame; at 0.54
+// modules (SmallBlurredModulesAreReadByTheJointSolve) it reads.
+constexpr double kMaxJointBlurModules = 0.65;
+
+// `roi` deconvolved by a Gaussian point-spread function of `sigma` px (Wiener filter, on a copy
+// mirrored at the borders so the region's edges do not ring), 8-bit, the same size.
+cv::Mat wiener_deblur(const cv::Mat& roi, double sigma, double nsr) {
+  const int pad = static_cast<int>(std::ceil(3 * sigma)) + 2;
+  cv::Mat f;
+  roi.convertTo(f, CV_32F);
+  cv::copyMakeBorder(f, f, pad, pad, pad, pad, cv::BORDER_REFLECT);
+  const int W = cv::getOptimalDFTSize(f.cols), Ht = cv::getOptimalDFTSize(f.rows);
+  cv::copyMakeBorder(f, f, 0, Ht - f.rows, 0, W - f.cols, cv::BORDER_REFLECT);
+  cv::Mat F;
+  cv::dft(f, F, cv::DFT_COMPLEX_OUTPUT);
+  const double k = -2 * M_PI * M_PI * sigma * sigma;
+  for (int y = 0; y < Ht; ++y) {
+    const double fy = static_cast<double>(std::min(y, Ht - y)) / Ht;
+    auto* row = F.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < W; ++x) {
+      const double fx = static_cast<double>(std::min(x, W - x)) / W;
+      const double h = std::exp(k * (fx * fx + fy * fy));
+      const float gain = static_cast<float>(h / (h * h + nsr));
+      row[x] *= gain;
+    }
+  }
+  cv::Mat back;
+  cv::dft(F, back, cv::DFT_INVERSE | cv::DFT_SCALE | cv::DFT_REAL_OUTPUT);
+  cv::Mat out;
+  back(cv::Rect(pad, pad, roi.cols, roi.rows)).convertTo(out, CV_8U);  // (saturating)
+  return out;
+}
 }  // namespace
 
 ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::Matrix3d& H,
@@ -230,7 +274,6 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
   };
   ReadResult out;
   std::vector<double> s;
-  std::optional<double> blur;  // estimated once, when the joint solve is first needed
   // Which versions are worth the joint solve: the timing patterns (row and column 6 between the
   // finder patterns alternate dark, light) correlate with the samples at their module centres
   // even where the modules are too small to classify one by one. The two best are tried.
@@ -259,20 +302,18 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
     timing_score.emplace_back(sxx > 0 ? sxy / std::sqrt(sxx * static_cast<double>(vals.size())) : 0.0, v);
   }
   std::sort(timing_score.rbegin(), timing_score.rend());
-  const auto worth_solving = [&](int v) {
-    for (std::size_t k = 0; k < std::min<std::size_t>(2, timing_score.size()); ++k)
+  const auto worth_trying = [&](int v, std::size_t best) {
+    for (std::size_t k = 0; k < std::min<std::size_t>(best, timing_score.size()); ++k)
       if (timing_score[k].second == v) return true;
     return false;
   };
   std::vector<uint8_t> dark;
   double best_px_per_module = 0;
-  for (int v = 1; v <= marker::kMaxQrVersion; ++v) {
+  // One version's module samples from `img`, two-class threshold, decode; then the same blended with
+  // the local mean. Empty when it does not decode.
+  const auto sampled_read = [&](const cv::Mat& img, int v, double mpx) -> std::string {
     const int n = 17 + 4 * v;
     const double m = 2 * half / n;
-    // Module size in pixels at the centre: too small to sample means no larger version either.
-    const double mpx = (to_px(m, 0) - to_px(0, 0)).norm();
-    best_px_per_module = std::max(best_px_per_module, mpx);
-    if (mpx < 0.9) break;
     s.assign(static_cast<size_t>(n) * n, 0);
     const double off = mpx >= 3 ? 0.2 * m : 0.0;
     for (int r = 0; r < n; ++r) {
@@ -283,7 +324,7 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
         const double d[5][2] = {{0, 0}, {off, 0}, {-off, 0}, {0, off}, {0, -off}};
         for (int k = 0; k < (off > 0 ? 5 : 1); ++k) {
           const Eigen::Vector2d p = to_px(x + d[k][0], y + d[k][1]);
-          const double val = sample(gray, p.x(), p.y());
+          const double val = sample(img, p.x(), p.y());
           if (!std::isnan(val)) {
             sum += val;
             ++cnt;
@@ -329,33 +370,76 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
         }
       text = decode_pure(dark, v);
     }
-    if (text.empty() && options.joint_read && mpx < 3.0 && worth_solving(v)) {
-      // Too small to sample one by one: solve for the modules jointly.
-      const double mb = half + m;  // with the border
-      double u0 = 1e9, v0 = 1e9, u1 = -1e9, v1 = -1e9;
-      for (double sx : {-1.0, 1.0})
-        for (double sy : {-1.0, 1.0}) {
-          const Eigen::Vector2d p = to_px(sx * mb, sy * mb);
-          u0 = std::min(u0, p.x()), u1 = std::max(u1, p.x()), v0 = std::min(v0, p.y()), v1 = std::max(v1, p.y());
-        }
-      cv::Rect box(static_cast<int>(std::floor(u0)), static_cast<int>(std::floor(v0)), static_cast<int>(u1 - u0) + 2,
-                   static_cast<int>(v1 - v0) + 2);
-      box &= cv::Rect(0, 0, gray.cols, gray.rows);
-      if (!blur) blur = estimate_blur(gray, ring.outer);
-      const double blur_sigma = *blur;
-      if (box.area() > 0 && box.area() < 200000) {
-        const std::vector<double> x =
-            deconvolved_modules(gray, to_plane, box, half, n, ring.ink_level, ring.paper_level, blur_sigma);
-        if (!x.empty()) {
-          for (std::size_t i = 0; i < x.size(); ++i) dark[i] = x[i] < 0.5;
-          text = decode_pure(dark, v);
+    return text;
+  };
+  // The symbol's bounding box in the image, with `border` (symbol units) and `pad` pixels around it.
+  const auto symbol_box = [&](double border, double pad) {
+    const double mb = half + border;
+    double u0 = 1e9, v0 = 1e9, u1 = -1e9, v1 = -1e9;
+    for (double sx : {-1.0, 1.0})
+      for (double sy : {-1.0, 1.0}) {
+        const Eigen::Vector2d p = to_px(sx * mb, sy * mb);
+        u0 = std::min(u0, p.x()), u1 = std::max(u1, p.x()), v0 = std::min(v0, p.y()), v1 = std::max(v1, p.y());
+      }
+    cv::Rect box(static_cast<int>(std::floor(u0 - pad)), static_cast<int>(std::floor(v0 - pad)),
+                 static_cast<int>(u1 - u0 + 2 * pad) + 2, static_cast<int>(v1 - v0 + 2 * pad) + 2);
+    return box & cv::Rect(0, 0, gray.cols, gray.rows);
+  };
+  const auto module_px = [&](int v) {
+    const double m = 2 * half / (17 + 4 * v);
+    return (to_px(m, 0) - to_px(0, 0)).norm();
+  };
+  const auto done = [&](std::string text, int v) {
+    out.text = std::move(text);
+    out.version = v;
+    return out;
+  };
+  // Pass 1: the modules sampled one by one.
+  for (int v = 1; v <= marker::kMaxQrVersion; ++v) {
+    // Module size in pixels at the centre: too small to sample means no larger version either.
+    const double mpx = module_px(v);
+    best_px_per_module = std::max(best_px_per_module, mpx);
+    if (mpx < 0.9) break;
+    if (std::string text = sampled_read(gray, v, mpx); !text.empty()) return done(std::move(text), v);
+  }
+  // Pass 2, for a blurred image: the same samples from the symbol's region deconvolved (Wiener, with
+  // the Gaussian point-spread function measured on the ring's edge). Blur of half a module or more
+  // merges the modules' samples into grey, and the local threshold cannot undo it where the modules
+  // are several pixels wide (the joint solve below is for modules under 3 px and costs ~100 ms).
+  std::optional<double> blur;  // estimated once, when first needed
+  if (best_px_per_module >= 0.9) {
+    blur = estimate_blur(gray, ring.outer);
+    if (*blur >= kMinDeblurSigmaPx) {
+      const cv::Rect box = symbol_box(2 * half / 21, 3 * *blur + 4);
+      if (box.area() > 0 && box.area() < 400000) {
+        cv::Mat sharp = gray.clone();
+        wiener_deblur(gray(box), *blur, kWienerNoiseToSignal).copyTo(sharp(box));
+        for (int v = 1; v <= marker::kMaxQrVersion; ++v) {
+          const double mpx = module_px(v);
+          if (mpx < 0.9) break;
+          if (!worth_trying(v, 3)) continue;
+          if (std::string text = sampled_read(sharp, v, mpx); !text.empty()) return done(std::move(text), v);
         }
       }
     }
-    if (!text.empty()) {
-      out.text = std::move(text);
-      out.version = v;
-      return out;
+  }
+  // Pass 3: too small to sample one by one: solve for the modules jointly.
+  for (int v = 1; v <= marker::kMaxQrVersion && options.joint_read; ++v) {
+    const int n = 17 + 4 * v;
+    const double m = 2 * half / n;
+    const double mpx = module_px(v);
+    if (mpx < 0.9) break;
+    if (mpx >= 3.0 || !worth_trying(v, 2)) continue;
+    const cv::Rect box = symbol_box(m, 0);
+    if (!blur) blur = estimate_blur(gray, ring.outer);
+    if (*blur >= kMaxJointBlurModules * mpx) continue;
+    if (box.area() > 0 && box.area() < 200000) {
+      const std::vector<double> x = deconvolved_modules(gray, to_plane, box, half, n, ring.ink_level, ring.paper_level, *blur);
+      if (!x.empty()) {
+        dark.assign(x.size(), 0);
+        for (std::size_t i = 0; i < x.size(); ++i) dark[i] = x[i] < 0.5;
+        if (std::string text = decode_pure(dark, v); !text.empty()) return done(std::move(text), v);
+      }
     }
   }
   out.error = best_px_per_module < 0.9 ? "QR modules too small to sample" : "QR code not decoded";

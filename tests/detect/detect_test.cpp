@@ -285,6 +285,26 @@ TEST(Detect, SmallBlurredModulesAreReadByTheJointSolve) {
   }
 }
 
+// Modules of 3.7-4.3 px (0.6-0.7 m) under 2 px of defocus: each module's samples are grey and
+// neither threshold reads them (none of these 4 decoded before the deconvolved pass); deconvolved by
+// the blur measured on the ring, they are.
+TEST(Detect, DefocusedCodeAtReadingRangeIsReadDeconvolved) {
+  Scene s;
+  int seed = 0;
+  for (double dist : {0.6, 0.7}) {
+    for (double yaw : {0.0, 20.0}) {
+      qrl::imaging::RenderOptions opt;
+      opt.defocus_sigma_px = 2.0;
+      opt.noise_sigma = 2;
+      opt.seed = static_cast<std::uint64_t>(++seed);
+      auto r = s.render(dist, yaw, opt, 3, 40.0 * seed);
+      auto d = qrl::detect::detect(r.image, s.cam);
+      ASSERT_EQ(d.landmarks.size(), 1u) << dist << " m, yaw " << yaw;
+      EXPECT_EQ(d.landmarks[0].payload_text, kObject) << dist << " m, yaw " << yaw << ": " << d.landmarks[0].read_error;
+    }
+  }
+}
+
 // Close up over clutter (the tour's reading range): at the coarse pyramid levels the frame's corners
 // touch the ring and the clutter touches its margin, so a ring only searched there was missed: with
 // rings searched up to 28 px per level (now 56), 4 of these 20 views failed (the ring missed, or a QR
