@@ -50,6 +50,11 @@ struct Options {
   // estimated from the ring's edge). Reads 1.2-1.7x further; costs ~10-30 ms per landmark where it
   // runs (1.3-2.5 m with the paper's camera). A video loop that only needs the pose can turn it off.
   bool joint_read = true;
+  // Step 3, for rings under 80 px (beyond ~1.5 m with the paper's camera): refine the pose on the
+  // pixels of the printed disc (its known pattern, blurred by a fitted Gaussian) rather than on edge
+  // points; under 40 px (~3 m) both branches, and that fit chooses the branch (docs/detect.md,
+  // "photometric pose"). Costs 1-4 ms a landmark; a pose-only video loop may turn it off.
+  bool photometric_pose = true;
   // debugging
   bool keep_rejected = false;       // fill Detections::rejected
   std::string validate() const;     // empty when valid, else names the bad field
@@ -81,6 +86,7 @@ struct Landmark {
   std::optional<pose::PoseEstimate> pose;  // best = the chosen branch
   bool ambiguous = false;
   double ring_rms_best_px = 0, ring_rms_alternative_px = 0;  // ring edges against each branch
+  bool photometric = false;  // the pose (and branch) comes from the photometric refinement
   // step 4
   std::string payload_text;                // decoded text (empty if not decoded)
   std::optional<payload::Payload> fields;  // parsed payload

@@ -257,6 +257,58 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
           lm.ambiguous = false;
         }
       }
+      // Far away, the pixels of the printed disc instead of its edge points (photometric.cpp): the
+      // edge points' biases there are as large as what tells the branches apart.
+      if (options.photometric_pose && ring.outer.semi_major < internal::kPhotometricMaxRadiusPx) {
+        const double blur = internal::estimate_blur(gray, ring.outer);
+        const std::vector<Eigen::Vector2i> pixels = internal::photometric_pixels(
+            gray, camera.K, g, est.best.cam_T_landmark, blur, internal::kPhotometricMaxPixels);
+        const double contrast = std::max(1.0, ring.paper_level - ring.ink_level);
+        const internal::PhotometricResult pa =
+            internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.best.cam_T_landmark, blur);
+        // Nearer than kPhotometricBranchRadiusPx the edge fit's branch is kept (none was wrong at
+        // 0.6-3.6 m in the sweep) and only that branch is refined: half the cost where the disc has
+        // the most pixels.
+        const bool both = ring.outer.semi_major < internal::kPhotometricBranchRadiusPx;
+        internal::PhotometricResult pb;
+        if (est.alternative && both)
+          pb = internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.alternative->cam_T_landmark, blur);
+        if (!both && pa.ok) {
+          est.best.cam_T_landmark = pa.cam_T_landmark;
+          est.best.rms_error_px = pose::rms_reprojection_error(obs, pa.cam_T_landmark);
+          est.best.iterations = pa.iterations;
+          est.covariance = pa.covariance;
+          lm.photometric = true;
+        } else if (pa.ok || pb.ok) {
+          const bool take_alt = pb.ok && (!pa.ok || pb.cost < pa.cost);
+          const internal::PhotometricResult& win = take_alt ? pb : pa;
+          const internal::PhotometricResult& lose = take_alt ? pa : pb;
+          auto solution = [&](const internal::PhotometricResult& p) {
+            pose::Solution sol;
+            sol.cam_T_landmark = p.cam_T_landmark;
+            sol.rms_error_px = pose::rms_reprojection_error(obs, p.cam_T_landmark);
+            sol.chi2 = p.cost / std::max(1e-12, win.noise_variance);
+            sol.iterations = p.iterations;
+            sol.termination = pose::Termination::Cost;
+            return sol;
+          };
+          est.best = solution(win);
+          est.covariance = win.covariance;
+          lm.photometric = true;
+          if (lose.ok && pose::rotation_error(lose.cam_T_landmark, win.cam_T_landmark) > 1e-3) {
+            est.alternative = solution(lose);
+            const double evidence = est.alternative->chi2 - est.best.chi2;
+            est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, est.alternative->rms_error_px);
+            est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * evidence));
+            lm.ambiguous = est.alternative_probability > ropt.max_alternative_probability;
+          } else {
+            est.alternative.reset();
+            est.alternative_probability = 0;
+            est.ambiguity_ratio = 0;
+            lm.ambiguous = false;
+          }
+        }
+      }
       est.ambiguous = lm.ambiguous;
       // Report the corners of the refined pose: they use every edge point of the landmark.
       for (int i = 0; i < 4; ++i) {

@@ -131,6 +131,37 @@ struct JointResult {
 };
 JointResult refine_joint(const JointInput& input, const Eigen::Isometry3d& initial);
 
+// ---- step 3: photometric refinement of far landmarks (photometric.cpp)
+// Rings whose outer semi-major axis is under kPhotometricMaxRadiusPx (1.5 m and beyond with the
+// paper's camera) get it; closer, the bands are 5-20 px wide, the edge points as good, and the
+// 1200-pixel subsample too sparse on the edges (docs/detect.md, "photometric pose"). Both branches are refined, and the fit chooses between them, only under
+// kPhotometricBranchRadiusPx (3 m and beyond): nearer, the edge fit's choice was never wrong in the
+// sweep (0.6-3.6 m) and only the chosen branch is refined.
+inline constexpr double kPhotometricMaxRadiusPx = 80.0;
+inline constexpr double kPhotometricBranchRadiusPx = 40.0;
+inline constexpr int kPhotometricMaxPixels = 1200;  // a regular subsample beyond this
+// The pixels the model covers under `cam_T_landmark`: inside the printed disc, outside the QR symbol
+// by 2.5 footprint sigmas, in the image; every stride-th row and column where there are more than
+// about `max_pixels`.
+std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
+                                                const Eigen::Isometry3d& cam_T_landmark, double sigma_px, int max_pixels);
+struct PhotometricResult {
+  bool ok = false;
+  Eigen::Isometry3d cam_T_landmark = Eigen::Isometry3d::Identity();
+  double cost = 0;            // sum of the weighted squared residuals (grey levels^2)
+  double noise_variance = 0;  // cost / (pixels - 10)
+  double sigma_px = 0;        // the fitted blur
+  int pixels = 0, iterations = 0;
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();  // pose, scaled by noise_variance
+};
+// The pose (and blur) that best predicts the pixels of the printed disc from the known pattern
+// (photometric.cpp's header); `contrast` = paper - ink (grey levels) sets the robust weight.
+PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
+                                     const std::vector<Eigen::Vector2i>& pixels, double contrast,
+                                     const Eigen::Isometry3d& initial, double sigma_px, int max_iterations = 6);
+// The image's blur (Gaussian sigma, px) measured on the ring's outer edge (read.cpp).
+double estimate_blur(const cv::Mat& gray, const Ellipse& outer);
+
 // ---- step 4: read
 struct ReadResult {
   std::string text;

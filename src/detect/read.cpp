@@ -89,44 +89,6 @@ std::string decode_pure(std::vector<uint8_t> dark, int v) {
   return std::string(b.begin(), b.end());
 }
 
-// The image's blur (Gaussian sigma, px) from the ring's outer edge (ink inside, the white margin
-// outside): the half width at half maximum of the edge's derivative on its ink side, over 32
-// normals, median; the pixel's own box and the bilinear sampling (sigma 0.5 px, measured on sharp
-// renders) taken out in quadrature.
-double estimate_blur(const cv::Mat& gray, const Ellipse& outer) {
-  std::vector<double> widths;
-  for (int k = 0; k < 32; ++k) {
-    Eigen::Vector2d nrm;
-    const Eigen::Vector2d p = ellipse_point(outer, 2 * M_PI * (k + 0.5) / 32, &nrm);
-    constexpr double step = 0.125;
-    constexpr int half = 40;  // +-5 px
-    double prof[2 * half + 1];
-    bool ok = true;
-    for (int i = -half; i <= half; ++i) {
-      const Eigen::Vector2d q = p + (i * step) * nrm;
-      prof[i + half] = sample(gray, q.x(), q.y());
-      if (std::isnan(prof[i + half])) ok = false;
-    }
-    if (!ok) continue;
-    double d[2 * half + 1] = {};
-    int best = -1;
-    for (int i = 4; i <= 2 * half - 4; ++i) {
-      d[i] = (prof[i + 4] - prof[i - 4]) / (8 * step);
-      if (best < 0 || d[i] > d[best]) best = i;
-    }
-    if (best < 8 || best > 2 * half - 8 || d[best] <= 0) continue;
-    int j = best;
-    while (j > 4 && d[j] > 0.5 * d[best]) --j;
-    if (j <= 4) continue;
-    const double frac = (d[j + 1] - 0.5 * d[best]) / std::max(1e-9, d[j + 1] - d[j]);
-    widths.push_back((best - (j + 1) + frac) * step);
-  }
-  if (widths.size() < 8) return 0.0;
-  std::nth_element(widths.begin(), widths.begin() + widths.size() / 2, widths.end());
-  const double sigma_total = widths[widths.size() / 2] / 1.1774;
-  return std::sqrt(std::max(0.0, sigma_total * sigma_total - 0.5 * 0.5));
-}
-
 // The pixel box blurred by a Gaussian of `sigma`, integrated over [d - h/2, d + h/2] on one axis.
 double box_gauss(double d, double h, double sigma) {
   if (sigma < 1e-3) return std::max(0.0, std::min(d + h / 2, 0.5) - std::max(d - h / 2, -0.5));
@@ -253,6 +215,44 @@ cv::Mat wiener_deblur(const cv::Mat& roi, double sigma, double nsr) {
   return out;
 }
 }  // namespace
+
+// The image's blur (Gaussian sigma, px) from the ring's outer edge (ink inside, the white margin
+// outside): the half width at half maximum of the edge's derivative on its ink side, over 32
+// normals, median; the pixel's own box and the bilinear sampling (sigma 0.5 px, measured on sharp
+// renders) taken out in quadrature.
+double estimate_blur(const cv::Mat& gray, const Ellipse& outer) {
+  std::vector<double> widths;
+  for (int k = 0; k < 32; ++k) {
+    Eigen::Vector2d nrm;
+    const Eigen::Vector2d p = ellipse_point(outer, 2 * M_PI * (k + 0.5) / 32, &nrm);
+    constexpr double step = 0.125;
+    constexpr int half = 40;  // +-5 px
+    double prof[2 * half + 1];
+    bool ok = true;
+    for (int i = -half; i <= half; ++i) {
+      const Eigen::Vector2d q = p + (i * step) * nrm;
+      prof[i + half] = sample(gray, q.x(), q.y());
+      if (std::isnan(prof[i + half])) ok = false;
+    }
+    if (!ok) continue;
+    double d[2 * half + 1] = {};
+    int best = -1;
+    for (int i = 4; i <= 2 * half - 4; ++i) {
+      d[i] = (prof[i + 4] - prof[i - 4]) / (8 * step);
+      if (best < 0 || d[i] > d[best]) best = i;
+    }
+    if (best < 8 || best > 2 * half - 8 || d[best] <= 0) continue;
+    int j = best;
+    while (j > 4 && d[j] > 0.5 * d[best]) --j;
+    if (j <= 4) continue;
+    const double frac = (d[j + 1] - 0.5 * d[best]) / std::max(1e-9, d[j + 1] - d[j]);
+    widths.push_back((best - (j + 1) + frac) * step);
+  }
+  if (widths.size() < 8) return 0.0;
+  std::nth_element(widths.begin(), widths.begin() + widths.size() / 2, widths.end());
+  const double sigma_total = widths[widths.size() / 2] / 1.1774;
+  return std::sqrt(std::max(0.0, sigma_total * sigma_total - 0.5 * 0.5));
+}
 
 ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::Matrix3d& H,
                    const RingCandidate& ring, const Options& options) {

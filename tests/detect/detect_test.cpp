@@ -148,6 +148,7 @@ TEST(Detect, ThinBandsFarAwayLeaveTheCornersAndThePoseUnbiased) {
     auto r = s.render(4.5, 30, {}, 2.0, roll);
     qrl::detect::Options o;
     o.decode = false;
+    o.photometric_pose = false;  // the edge points' pose, which the photometric one starts from
     auto d = qrl::detect::detect(r.image, s.cam, o);
     ASSERT_EQ(d.landmarks.size(), 1u) << "roll " << roll;
     const auto& lm = d.landmarks[0];
@@ -161,6 +162,41 @@ TEST(Detect, ThinBandsFarAwayLeaveTheCornersAndThePoseUnbiased) {
   };
   EXPECT_LT(median(corner_px), 0.04);
   EXPECT_LT(median(rotation_deg), 0.12);
+}
+
+// 6-7 m, 30 deg, 2 px of defocus: the edge points are biased by as much as what tells the two
+// planar branches apart (docs/detect.md, "photometric pose"); the edge points' pose
+// (photometric_pose = false) takes the mirror branch in 4 of these 8 views and is 0.9-2.6 deg off in
+// the other 4. The photometric refinement takes the right branch in all, 0.16-0.95 deg off.
+TEST(Detect, FarDefocusedViewsTakeTheRightBranchPhotometrically) {
+  Scene s;
+  std::vector<double> rotation_deg;
+  int wrong = 0, k = 0;
+  for (double dist : {6.0, 7.0}) {
+    for (double roll : {20.0, 110.0, 200.0, 290.0}) {
+      qrl::imaging::RenderOptions opt;
+      opt.defocus_sigma_px = 2.0;
+      opt.noise_sigma = 2;
+      opt.seed = static_cast<std::uint64_t>(++k);
+      auto r = s.render(dist, 30, opt, 3.0, roll);
+      qrl::detect::Options o;
+      o.decode = false;
+      auto d = qrl::detect::detect(r.image, s.cam, o);
+      ASSERT_EQ(d.landmarks.size(), 1u) << dist << " m, roll " << roll;
+      const auto& lm = d.landmarks[0];
+      ASSERT_TRUE(lm.pose.has_value()) << dist << " m, roll " << roll;
+      EXPECT_TRUE(lm.photometric);
+      const auto& T = lm.pose->best.cam_T_landmark;
+      const auto& truth = r.truth[0].cam_T_landmark;
+      const double err = qrl::pose::rotation_error(T, truth);
+      wrong += qrl::pose::rotation_error(T, qrl::pose::mirror_about_line_of_sight(truth)) < err;
+      rotation_deg.push_back(err * 180 / M_PI);
+    }
+  }
+  std::sort(rotation_deg.begin(), rotation_deg.end());
+  EXPECT_EQ(wrong, 0);
+  EXPECT_LT(0.5 * (rotation_deg[3] + rotation_deg[4]), 1.0);
+  EXPECT_LT(rotation_deg.back(), 1.5);
 }
 
 TEST(Detect, NothingOnClutter) {
