@@ -226,36 +226,46 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       internal::JointResult jb = internal::refine_joint(jin, est.best.cam_T_landmark);
       internal::JointResult ja;
       if (est.alternative) ja = internal::refine_joint(jin, est.alternative->cam_T_landmark);
+      // A refined branch as the pose stage's solution.
+      auto solution = [&](const Eigen::Isometry3d& T, double chi2, int iterations) {
+        pose::Solution sol;
+        sol.cam_T_landmark = T;
+        sol.rms_error_px = pose::rms_reprojection_error(obs, T);
+        sol.chi2 = chi2;
+        sol.iterations = iterations;
+        sol.termination = pose::Termination::Cost;
+        return sol;
+      };
+      // The winning branch as the pose, the other as the alternative unless it converged onto the
+      // same pose, with its posterior probability from the chi-square difference (equal priors).
+      // Returns whether the alternative was kept.
+      auto choose = [&](const pose::Solution& win, const Eigen::Matrix<double, 6, 6>& covariance,
+                        const std::optional<pose::Solution>& lose) {
+        est.best = win;
+        est.covariance = covariance;
+        if (lose && pose::rotation_error(lose->cam_T_landmark, win.cam_T_landmark) > 1e-3) {
+          est.alternative = *lose;
+          const double evidence = lose->chi2 - win.chi2;
+          est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, est.alternative->rms_error_px);
+          est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * evidence));
+          lm.ambiguous = est.alternative_probability > ropt.max_alternative_probability;
+          return true;
+        }
+        est.alternative.reset();
+        est.alternative_probability = 0;
+        est.ambiguity_ratio = 0;
+        lm.ambiguous = false;
+        return false;
+      };
       if (jb.ok || ja.ok) {
         const bool take_alt = ja.ok && (!jb.ok || ja.chi2 < jb.chi2);
         const internal::JointResult& win = take_alt ? ja : jb;
         const internal::JointResult& lose = take_alt ? jb : ja;
-        auto solution = [&](const internal::JointResult& j) {
-          pose::Solution sol;
-          sol.cam_T_landmark = j.cam_T_landmark;
-          sol.rms_error_px = pose::rms_reprojection_error(obs, j.cam_T_landmark);
-          sol.chi2 = j.chi2;
-          sol.iterations = j.iterations;
-          sol.termination = pose::Termination::Cost;
-          return sol;
-        };
-        est.best = solution(win);
-        est.covariance = win.covariance;
+        std::optional<pose::Solution> other;
+        if (lose.ok) other = solution(lose.cam_T_landmark, lose.chi2, lose.iterations);
         lm.ring_rms_best_px = win.ring_rms_px;
-        // The other branch, unless it converged onto the same pose.
-        if (lose.ok && pose::rotation_error(lose.cam_T_landmark, win.cam_T_landmark) > 1e-3) {
-          est.alternative = solution(lose);
+        if (choose(solution(win.cam_T_landmark, win.chi2, win.iterations), win.covariance, other))
           lm.ring_rms_alternative_px = lose.ring_rms_px;
-          const double evidence = lose.chi2 - win.chi2;
-          est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, est.alternative->rms_error_px);
-          est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * evidence));
-          lm.ambiguous = est.alternative_probability > ropt.max_alternative_probability;
-        } else {
-          est.alternative.reset();
-          est.alternative_probability = 0;
-          est.ambiguity_ratio = 0;
-          lm.ambiguous = false;
-        }
       }
       // Far away, the pixels of the printed disc instead of its edge points (photometric.cpp): the
       // edge points' biases there are as large as what tells the branches apart.
@@ -283,30 +293,12 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
           const bool take_alt = pb.ok && (!pa.ok || pb.cost < pa.cost);
           const internal::PhotometricResult& win = take_alt ? pb : pa;
           const internal::PhotometricResult& lose = take_alt ? pa : pb;
-          auto solution = [&](const internal::PhotometricResult& p) {
-            pose::Solution sol;
-            sol.cam_T_landmark = p.cam_T_landmark;
-            sol.rms_error_px = pose::rms_reprojection_error(obs, p.cam_T_landmark);
-            sol.chi2 = p.cost / std::max(1e-12, win.noise_variance);
-            sol.iterations = p.iterations;
-            sol.termination = pose::Termination::Cost;
-            return sol;
-          };
-          est.best = solution(win);
-          est.covariance = win.covariance;
+          // Both costs in units of the winner's noise variance.
+          const double unit = std::max(1e-12, win.noise_variance);
+          std::optional<pose::Solution> other;
+          if (lose.ok) other = solution(lose.cam_T_landmark, lose.cost / unit, lose.iterations);
+          choose(solution(win.cam_T_landmark, win.cost / unit, win.iterations), win.covariance, other);
           lm.photometric = true;
-          if (lose.ok && pose::rotation_error(lose.cam_T_landmark, win.cam_T_landmark) > 1e-3) {
-            est.alternative = solution(lose);
-            const double evidence = est.alternative->chi2 - est.best.chi2;
-            est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, est.alternative->rms_error_px);
-            est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * evidence));
-            lm.ambiguous = est.alternative_probability > ropt.max_alternative_probability;
-          } else {
-            est.alternative.reset();
-            est.alternative_probability = 0;
-            est.ambiguity_ratio = 0;
-            lm.ambiguous = false;
-          }
         }
       }
       est.ambiguous = lm.ambiguous;
