@@ -7,6 +7,7 @@
 #include <cmath>
 #include <ctime>
 #include <cstring>
+#include <fcntl.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <csignal>
@@ -279,9 +280,16 @@ class ZxingWorker {
 
  private:
   bool start() {
+    // Close-on-exec: another evaluation thread's worker, spawned meanwhile, must not inherit these
+    // ends (it would hold this worker's input open, and stop() would wait for an EOF that never
+    // comes: an `eval detect --threads 2` hung so at exit). dup2 onto 0 and 1 clears the flag there.
     int in[2], out[2];
-    if (pipe(in) != 0) return false;
-    if (pipe(out) != 0) return false;
+    if (pipe2(in, O_CLOEXEC) != 0) return false;
+    if (pipe2(out, O_CLOEXEC) != 0) {
+      close(in[0]);
+      close(in[1]);
+      return false;
+    }
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, in[0], 0);
