@@ -267,22 +267,45 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         if (choose(solution(win.cam_T_landmark, win.chi2, win.iterations), win.covariance, other))
           lm.ring_rms_alternative_px = lose.ring_rms_px;
       }
-      // Far away, the pixels of the printed disc instead of its edge points (photometric.cpp): the
-      // edge points' biases there are as large as what tells the branches apart.
-      if (options.photometric_pose && ring.outer.semi_major < internal::kPhotometricMaxRadiusPx) {
-        const double blur = internal::estimate_blur(gray, ring.outer);
+      // Then the pixels of the printed disc instead of its edge points (photometric.cpp): the blur
+      // bends every edge's profile by the next edge's, and far away these biases are as large as
+      // what tells the branches apart.
+      // Where: far away (the ring under kPhotometricMaxRadiusPx, ~1.5 m), where the thinnest band
+      // (the frame's stroke or the margin, foreshortened) is under kPhotometricBandToBlur footprint
+      // sigmas, and where the disc runs out of the image (the ring's edge points there stop at the
+      // border). Elsewhere the edge points have no neighbour within reach of the blur, and their
+      // fit, on every edge pixel, is the more precise (0.003 against 0.006 deg at 0.6 m with 1 px
+      // of blur) and the cheaper (0.7 against 3.6 ms).
+      const double blur = options.photometric_pose ? internal::estimate_blur(gray, ring.outer) : 0.0;
+      const auto disc_cut = [&] {
+        const Ellipse& e = ring.outer;
+        const double k = g.extent_radius() / g.s(g.ring_outer_radius);
+        const double c = std::cos(e.angle), s = std::sin(e.angle);
+        const double hu = k * std::hypot(e.semi_major * c, e.semi_minor * s);
+        const double hv = k * std::hypot(e.semi_major * s, e.semi_minor * c);
+        return e.center.x() - hu < 0 || e.center.y() - hv < 0 || e.center.x() + hu > gray.cols - 1 ||
+               e.center.y() + hv > gray.rows - 1;
+      };
+      if (options.photometric_pose &&
+          (ring.outer.semi_major < internal::kPhotometricMaxRadiusPx ||
+           internal::thinnest_band_px(camera.K, g, est.best.cam_T_landmark) <
+               internal::kPhotometricBandToBlur * std::sqrt(blur * blur + 1.0 / 12) ||
+           disc_cut())) {
         const std::vector<Eigen::Vector2i> pixels = internal::photometric_pixels(
             gray, camera.K, g, est.best.cam_T_landmark, blur, internal::kPhotometricMaxPixels);
         const double contrast = std::max(1.0, ring.paper_level - ring.ink_level);
-        const internal::PhotometricResult pa =
-            internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.best.cam_T_landmark, blur);
         // Nearer than kPhotometricBranchRadiusPx the edge fit's branch is kept (none was wrong at
         // 0.6-3.6 m in the sweep) and only that branch is refined: half the cost where the disc has
         // the most pixels.
         const bool both = ring.outer.semi_major < internal::kPhotometricBranchRadiusPx;
+        // A light gradient across the disc is modelled where the disc is large enough for one to
+        // matter and to be measured (under 40 px the 3 extra levels only add variance).
+        const bool shading = !both;
+        const internal::PhotometricResult pa =
+            internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.best.cam_T_landmark, blur, shading);
         internal::PhotometricResult pb;
         if (est.alternative && both)
-          pb = internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.alternative->cam_T_landmark, blur);
+          pb = internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.alternative->cam_T_landmark, blur, shading);
         if (!both && pa.ok) {
           est.best.cam_T_landmark = pa.cam_T_landmark;
           est.best.rms_error_px = pose::rms_reprojection_error(obs, pa.cam_T_landmark);

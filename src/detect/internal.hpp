@@ -131,18 +131,23 @@ struct JointResult {
 };
 JointResult refine_joint(const JointInput& input, const Eigen::Isometry3d& initial);
 
-// ---- step 3: photometric refinement of far landmarks (photometric.cpp)
-// Rings whose outer semi-major axis is under kPhotometricMaxRadiusPx (1.5 m and beyond with the
-// paper's camera) get it; closer, the bands are 5-20 px wide, the edge points as good, and the
-// 1200-pixel subsample too sparse on the edges (docs/detect.md, "photometric pose"). Both branches are refined, and the fit chooses between them, only under
-// kPhotometricBranchRadiusPx (3 m and beyond): nearer, the edge fit's choice was never wrong in the
-// sweep (0.6-3.6 m) and only the chosen branch is refined.
-inline constexpr double kPhotometricMaxRadiusPx = 80.0;
+// ---- step 3: photometric refinement (photometric.cpp), at every range with Options::photometric_pose.
+// Both branches are refined, and the fit chooses between them, only under
+// kPhotometricBranchRadiusPx (3 m and beyond with the paper's camera): nearer, the edge fit's choice
+// was never wrong in the sweep (0.6-3.6 m) and only the chosen branch is refined, with a light
+// gradient across the disc among the levels (docs/detect.md, "photometric pose").
 inline constexpr double kPhotometricBranchRadiusPx = 40.0;
-inline constexpr int kPhotometricMaxPixels = 1200;  // a regular subsample beyond this
+inline constexpr double kPhotometricMaxRadiusPx = 80.0;
+inline constexpr double kPhotometricBandToBlur = 8.0;
+// The image width (px) of the pattern's thinnest band (the frame's stroke, the margin) across its
+// most foreshortened direction, at the disc's centre.
+double thinnest_band_px(const Eigen::Matrix3d& K, const marker::Geometry& g, const Eigen::Isometry3d& cam_T_landmark);
+inline constexpr int kPhotometricMaxPixels = 1200;  // beyond this the pixels nearest to the edges
+inline constexpr double kEdgeBandSigmas = 1.5;      // a random sample of those this near, if more
 // The pixels the model covers under `cam_T_landmark`: inside the printed disc, outside the QR symbol
-// by 2.5 footprint sigmas, in the image; every stride-th row and column where there are more than
-// about `max_pixels`.
+// by 2.5 footprint sigmas, in the image; where there are more than `max_pixels`, the max_pixels
+// nearest to the pattern's edges, or a fixed random sample of those within kEdgeBandSigmas
+// footprint sigmas of an edge where even these are more.
 std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                                 const Eigen::Isometry3d& cam_T_landmark, double sigma_px, int max_pixels);
 struct PhotometricResult {
@@ -155,10 +160,12 @@ struct PhotometricResult {
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();  // pose, scaled by noise_variance
 };
 // The pose (and blur) that best predicts the pixels of the printed disc from the known pattern
-// (photometric.cpp's header); `contrast` = paper - ink (grey levels) sets the robust weight.
+// (photometric.cpp's header); `contrast` = paper - ink (grey levels) sets the robust weight;
+// `shading`: a light gradient across the disc among the linear levels.
 PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                      const std::vector<Eigen::Vector2i>& pixels, double contrast,
-                                     const Eigen::Isometry3d& initial, double sigma_px, int max_iterations = 6);
+                                     const Eigen::Isometry3d& initial, double sigma_px, bool shading,
+                                     int max_iterations = 6);
 // The image's blur (Gaussian sigma, px) measured on the ring's outer edge (read.cpp).
 double estimate_blur(const cv::Mat& gray, const Ellipse& outer);
 

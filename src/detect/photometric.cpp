@@ -1,26 +1,31 @@
-// Step 3's photometric refinement, for rings under kPhotometricMaxRadiusPx: the pose that best
-// explains the pixels of the printed disc themselves, not edge points found in them.
+// Step 3's photometric refinement: the pose that best explains the pixels of the printed disc
+// themselves, not edge points found in them.
 //
-// Far away the bands that carry the pose are 1-4 px wide (the ring's 30 mm, the margin's 8.5 mm, the
-// frame's 8 mm stroke) and the blur is of the same size: every edge locator is pulled by the next
-// edge (the ring's outer edge 4.7 mm inward at 5 m with 2 px of blur, the inner edge 1 mm outward
-// by the notch), and these biases are as large as what tells the two planar-ambiguity branches apart
-// (where the inner ellipse sits against the outer one: 0.16 px at 6 m, 30 deg). The printed pattern
-// is known exactly, so instead its image is predicted: each pixel of the disc (outside the QR symbol,
-// whose modules are unknown) is paper + (ink - paper) * c_ink + (background - paper) * c_bg, where
-// c_ink is the ink of the ring (minus the notch) and of the frame, and c_bg the surroundings beyond
-// the disc, each seen through a Gaussian point-spread function of sigma px and the pixel's box
-// (variance sigma^2 + 1/12 px^2), mapped into the plane through the pose's local Jacobian:
+// The blur bends every edge's profile by the next edge's. Far away the bands that carry the pose
+// are 1-4 px wide (the ring's 30 mm, the margin's 8.5 mm, the frame's 8 mm stroke) and the blur is of
+// the same size: the ring's outer edge points lie 4.7 mm inward at 5 m with 2 px of blur, the inner
+// ones 1 mm outward by the notch, and these biases are as large as what tells the two
+// planar-ambiguity branches apart (where the inner ellipse sits against the outer one: 0.16 px at
+// 6 m, 30 deg). Near, with 2 px of blur, the edge points' pose is still 3-10x off what the pixels
+// give. The printed pattern is known exactly, so instead its image is predicted: each pixel of the
+// disc (outside the QR symbol, whose modules are unknown) is
+//   paper + ring_ink * c_ring + frame_ink * c_frame + background * c_bg
+// (each level against the paper's; with `shading`, the paper and the inks also vary linearly across
+// the disc: a light gradient), where c_ring is the ring's ink (minus the notch), c_frame the frame's
+// and c_bg the surroundings beyond the disc, each seen through a Gaussian point-spread function of
+// sigma px and the pixel's box (variance sigma^2 + 1/12 px^2), mapped into the plane through the
+// pose's local Jacobian:
 //   ring: Phi((R_o - r) / s_r) - Phi((R_i - r) / s_r), s_r the footprint's spread along the radius;
 //   notch: the same band from R_i to R_n, times Phi(angular distance inside the +-15 deg wedge / s_n);
 //   frame: the blurred outer square minus the inner one, each a product of two Phi differences;
 //   background: Phi((r - R_p) / s_r).
-// The three levels are solved linearly at every evaluation (variable projection); the pose and sigma
-// by Levenberg-Marquardt (the pose's Jacobian analytic, sigma's a forward difference), with a
-// Huber-like weight (residuals beyond 6% of the
-// ink-paper contrast count linearly) for specular spots and for clutter bleeding into the margin.
+// The levels are solved linearly at every evaluation (variable projection); the pose and sigma by
+// Levenberg-Marquardt (the Jacobian analytic, projected off the levels' basis), with a Huber-like
+// weight (residuals beyond 6% of the ink-paper contrast count linearly) for specular spots and for
+// clutter bleeding into the margin.
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "internal.hpp"
@@ -28,8 +33,47 @@
 namespace qrl::detect::internal {
 namespace {
 
-inline double Phi(double z) { return 0.5 * std::erfc(-z * M_SQRT1_2); }
-inline double phi(double z) { return 0.3989422804014327 * std::exp(-0.5 * z * z); }
+// The standard normal's CDF and density, which the model evaluates ~10 times a pixel: cubic Hermite
+// interpolation in a table of both (step 1/64 on [-7, 7]; the interpolant's error is under 1e-9, and
+// Phi's interpolant has phi's table values as its slopes, so the two stay consistent for the
+// Jacobian) instead of erfc and exp, a quarter of the cost; beyond 7 sigmas exactly 0 or 1.
+struct NormalTable {
+  static constexpr double kLo = -7, kHi = 7, kStepsPerUnit = 64;
+  static constexpr int kN = static_cast<int>((kHi - kLo) * kStepsPerUnit) + 2;
+  std::array<double, kN> cdf{}, pdf{};
+  NormalTable() {
+    for (int i = 0; i < kN; ++i) {
+      const double z = kLo + i / kStepsPerUnit;
+      cdf[i] = 0.5 * std::erfc(-z * M_SQRT1_2);
+      pdf[i] = 0.3989422804014327 * std::exp(-0.5 * z * z);
+    }
+  }
+  // f at s = (z - kLo) * kStepsPerUnit, from node values v and slopes dv (per unit of z).
+  static double hermite(const std::array<double, kN>& v, double dv0, double dv1, int i, double t) {
+    const double h = 1.0 / kStepsPerUnit, u = 1 - t;
+    return (1 + 2 * t) * u * u * v[i] + t * u * u * h * dv0 + t * t * (3 - 2 * t) * v[i + 1] - t * t * u * h * dv1;
+  }
+};
+const NormalTable& normal_table() {
+  static const NormalTable table;
+  return table;
+}
+inline double Phi(double z) {
+  if (z >= NormalTable::kHi) return 1.0;
+  if (z <= NormalTable::kLo) return 0.0;
+  const NormalTable& nt = normal_table();
+  const double s = (z - NormalTable::kLo) * NormalTable::kStepsPerUnit;
+  const int i = static_cast<int>(s);
+  return NormalTable::hermite(nt.cdf, nt.pdf[i], nt.pdf[i + 1], i, s - i);
+}
+inline double phi(double z) {
+  if (z >= NormalTable::kHi || z <= NormalTable::kLo) return 0.0;
+  const NormalTable& nt = normal_table();
+  const double s = (z - NormalTable::kLo) * NormalTable::kStepsPerUnit;
+  const int i = static_cast<int>(s);
+  const double z0 = NormalTable::kLo + i / NormalTable::kStepsPerUnit, z1 = z0 + 1 / NormalTable::kStepsPerUnit;
+  return NormalTable::hermite(nt.pdf, -z0 * nt.pdf[i], -z1 * nt.pdf[i + 1], i, s - i);
+}
 
 // The homography from the landmark plane (x, y, 1) to pixels under the pose, and its inverse.
 Eigen::Matrix3d plane_to_pixel(const Eigen::Matrix3d& K, const Eigen::Isometry3d& T) {
@@ -40,27 +84,41 @@ Eigen::Matrix3d plane_to_pixel(const Eigen::Matrix3d& K, const Eigen::Isometry3d
   return K * H;
 }
 
+using Basis = Eigen::Matrix<double, 8, 1>;
+struct Fractions {
+  std::vector<double> ring, frame, bg;
+};
+
+constexpr int kGrad = 9;  // derivatives a pixel (Model::fractions)
+
 struct Model {
   const cv::Mat& gray;
   const Eigen::Matrix3d& K;
   const marker::Geometry& g;
   const std::vector<Eigen::Vector2i>& px;
-  std::vector<double> grey;  // the pixels' grey levels
+  std::vector<double> grey{};  // the pixels' grey levels
   double huber = 10;
+  bool shading = false, separate_inks = true;
+  std::vector<double> du{}, dv{};  // with shading: the pixels' offsets from the disc's centre / its radius
 
-  // Ink and background fractions of every pixel under (T, sigma); false if a pixel's ray misses the
-  // plane or meets it behind the camera.
-  // With `grad`, also d(ink)/dx, d(ink)/dy, d(bg)/dx, d(bg)/dy per pixel (plane coordinates, the
-  // footprint held fixed), 4 numbers a pixel.
-  bool fractions(const Eigen::Isometry3d& T, double sigma, std::vector<double>& ink, std::vector<double>& bg,
-                 std::vector<double>* grad = nullptr, std::vector<Eigen::Vector2d>* plane = nullptr) const {
+  // The ring's ink, the frame's ink and the background fractions of every pixel under (T, sigma);
+  // false if a pixel's ray misses the plane or meets it behind the camera.
+  // With `grad`, also their derivatives along the plane's x and y (the footprint held fixed) and
+  // along sigma, 9 numbers a pixel: (ring, frame, background) x (x, y), then the three along sigma.
+  // Every footprint spread is sqrt(sigma^2 + 1/12) times a fixed factor, so each term's argument z
+  // has dz/dsigma = -z sigma / (sigma^2 + 1/12).
+  bool fractions(const Eigen::Isometry3d& T, double sigma, std::vector<double>& ring, std::vector<double>& frame,
+                 std::vector<double>& bg, std::vector<double>* grad = nullptr,
+                 std::vector<Eigen::Vector2d>* plane = nullptr) const {
     const Eigen::Matrix3d R = T.linear();
     const Eigen::Matrix3d Hinv = plane_to_pixel(K, T).inverse();
-    ink.resize(px.size());
+    ring.resize(px.size());
+    frame.resize(px.size());
     bg.resize(px.size());
-    if (grad) grad->assign(4 * px.size(), 0.0);
+    if (grad) grad->assign(kGrad * px.size(), 0.0);
     if (plane) plane->resize(px.size());
     const double s2 = sigma * sigma + 1.0 / 12;
+    const double q = -sigma / s2;  // dz/dsigma = q z
     const double Ro = g.s(g.ring_outer_radius), Ri = g.s(g.ring_inner_radius), Rn = g.s(g.notch_outer_radius);
     const double Rp = g.extent_radius();
     const double ao = 0.5 * g.side(), ai = ao - g.s(g.frame_stroke);
@@ -81,83 +139,118 @@ struct Model {
       const double cr = r > 1e-12 ? x / r : 1, sr_ = r > 1e-12 ? y / r : 0;
       const double s_r = std::sqrt(std::max(1e-30, cr * cr * S(0, 0) + 2 * cr * sr_ * S(0, 1) + sr_ * sr_ * S(1, 1)));
       if (plane) (*plane)[k] = Eigen::Vector2d(x, y);
-      // A radial band [lo, hi] and its derivative along r.
-      const auto band = [&](double lo, double hi, double* d_dr) {
+      // A radial band [lo, hi] and its derivatives along r and sigma.
+      const auto band = [&](double lo, double hi, double* d_dr, double* d_ds) {
         if (r > hi + kReach * s_r || r < lo - kReach * s_r) {
-          if (d_dr) *d_dr = 0;
+          if (d_dr) *d_dr = 0, *d_ds = 0;
           return 0.0;
         }
         const double zh = (hi - r) / s_r, zl = (lo - r) / s_r;
-        if (d_dr) *d_dr = (phi(zl) - phi(zh)) / s_r;
+        if (d_dr) {
+          const double ph = phi(zh), pl = phi(zl);
+          *d_dr = (pl - ph) / s_r;
+          *d_ds = q * (zh * ph - zl * pl);
+        }
         return Phi(zh) - Phi(zl);
       };
-      double dc_dr = 0, dc_dx = 0, dc_dy = 0;
-      double* want = grad ? &dc_dr : nullptr;
-      double c = band(Ri, Ro, want);
+      double dc_dr = 0, dc_dx = 0, dc_dy = 0, dc_ds = 0;
+      double c = grad ? band(Ri, Ro, &dc_dr, &dc_ds) : band(Ri, Ro, nullptr, nullptr);
       if (x > 0) {
-        double dn_dr = 0;
-        const double notch_band = band(Ri, Rn, grad ? &dn_dr : nullptr);
+        double dn_dr = 0, dn_ds = 0;
+        const double notch_band = grad ? band(Ri, Rn, &dn_dr, &dn_ds) : band(Ri, Rn, nullptr, nullptr);
         if (notch_band > 0) {
           const double ny = y >= 0 ? cn : -cn;  // normal of the wedge's nearer side, pointing inside
           const double dn = x * sn - std::abs(y) * cn;
           const double s_n = std::sqrt(std::max(1e-30, sn * sn * S(0, 0) - 2 * sn * ny * S(0, 1) + ny * ny * S(1, 1)));
-          const double wedge = Phi(dn / s_n);
+          const double zn = dn / s_n;
+          const double wedge = Phi(zn);
           c -= notch_band * wedge;
           if (grad) {
+            const double pn = phi(zn);
             dc_dr -= dn_dr * wedge;
-            const double f = notch_band * phi(dn / s_n) / s_n;
+            dc_ds -= dn_ds * wedge + notch_band * pn * q * zn;
+            const double f = notch_band * pn / s_n;
             dc_dx -= f * sn;
             dc_dy -= f * (y >= 0 ? -cn : cn);
           }
         }
       }
       const double sx = std::sqrt(S(0, 0)), sy = std::sqrt(S(1, 1));
+      double f = 0, df_dx = 0, df_dy = 0, df_ds = 0;
       if (std::max(std::abs(x), std::abs(y)) < ao + kReach * std::max(sx, sy)) {
         const auto square = [&](double a, double sign) {
-          const double fx = Phi((a - x) / sx) - Phi((-a - x) / sx), fy = Phi((a - y) / sy) - Phi((-a - y) / sy);
+          const double zx1 = (a - x) / sx, zx0 = (-a - x) / sx, zy1 = (a - y) / sy, zy0 = (-a - y) / sy;
+          const double fx = Phi(zx1) - Phi(zx0), fy = Phi(zy1) - Phi(zy0);
           if (grad) {
-            dc_dx += sign * (phi((-a - x) / sx) - phi((a - x) / sx)) / sx * fy;
-            dc_dy += sign * fx * (phi((-a - y) / sy) - phi((a - y) / sy)) / sy;
+            const double px1 = phi(zx1), px0 = phi(zx0), py1 = phi(zy1), py0 = phi(zy0);
+            df_dx += sign * (px0 - px1) / sx * fy;
+            df_dy += sign * fx * (py0 - py1) / sy;
+            df_ds += sign * q * ((zx1 * px1 - zx0 * px0) * fy + fx * (zy1 * py1 - zy0 * py0));
           }
           return fx * fy;
         };
-        c += square(ao, 1.0) - square(ai, -1.0);
+        f = square(ao, 1.0) - square(ai, -1.0);
       }
-      ink[k] = c;
+      ring[k] = c;
+      frame[k] = f;
       const bool near_rim = r > Rp - kReach * s_r;
       bg[k] = near_rim ? Phi((r - Rp) / s_r) : 0.0;
       if (grad) {
-        const double db_dr = near_rim ? phi((r - Rp) / s_r) / s_r : 0.0;
-        double* gk = grad->data() + 4 * k;
+        const double zb = (r - Rp) / s_r, pb = near_rim ? phi(zb) : 0.0;
+        const double db_dr = pb / s_r;
+        double* gk = grad->data() + kGrad * k;
         gk[0] = dc_dx + dc_dr * cr;
         gk[1] = dc_dy + dc_dr * sr_;
-        gk[2] = db_dr * cr;
-        gk[3] = db_dr * sr_;
+        gk[2] = df_dx;
+        gk[3] = df_dy;
+        gk[4] = db_dr * cr;
+        gk[5] = db_dr * sr_;
+        gk[6] = dc_ds;
+        gk[7] = df_ds;
+        gk[8] = q * zb * pb;
       }
     }
     return true;
   }
 
-  // Weighted residuals after the linear levels (paper, ink - paper, background - paper).
-  bool residuals(const Eigen::Isometry3d& T, double sigma, Eigen::VectorXd& res, std::vector<double>& ink,
-                 std::vector<double>& bg, Eigen::Vector3d* levels = nullptr, std::vector<double>* dres_de = nullptr,
+  // The linear levels' basis at pixel k: paper, the ring's ink and the frame's ink (each ink's
+  // contrast against the paper; with `separate_inks` false, one ink for both), the background's;
+  // with `shading`, a planar light gradient across the disc, on the paper and on the inks
+  // (illumination multiplies: (paper + ink) (1 + g . d) to first order).
+  Basis basis(int k, double ring, double frame, double bg) const {
+    Basis a = Basis::Zero();
+    a(0) = 1;
+    a(3) = separate_inks ? ring : ring + frame;
+    a(4) = separate_inks ? frame : 0.0;
+    a(7) = bg;
+    if (shading) {
+      a(1) = du[k], a(2) = dv[k];
+      a(5) = (ring + frame) * du[k], a(6) = (ring + frame) * dv[k];
+    }
+    return a;
+  }
+
+  // Weighted residuals after the linear levels (basis()).
+  bool residuals(const Eigen::Isometry3d& T, double sigma, Eigen::VectorXd& res, Fractions& fr,
+                 Basis* levels = nullptr, std::vector<double>* dres_de = nullptr,
                  std::vector<double>* grad = nullptr, std::vector<Eigen::Vector2d>* plane = nullptr) const {
-    if (!fractions(T, sigma, ink, bg, grad, plane)) return false;
+    if (!fractions(T, sigma, fr.ring, fr.frame, fr.bg, grad, plane)) return false;
     const int n = static_cast<int>(px.size());
-    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    Eigen::Matrix<double, 8, 8> A = Eigen::Matrix<double, 8, 8>::Zero();
+    Basis b = Basis::Zero();
     for (int k = 0; k < n; ++k) {
-      const Eigen::Vector3d a(1.0, ink[k], bg[k]);
-      A += a * a.transpose();
+      const Basis a = basis(k, fr.ring[k], fr.frame[k], fr.bg[k]);
+      A.selfadjointView<Eigen::Lower>().rankUpdate(a);
       b += a * grey[k];
     }
-    A.diagonal() += Eigen::Vector3d::Constant(1e-9 * n);
-    const Eigen::Vector3d lv = A.ldlt().solve(b);
+    A = A.selfadjointView<Eigen::Lower>();
+    A.diagonal() += Basis::Constant(1e-9 * n);  // the unused columns' levels come out 0
+    const Basis lv = A.ldlt().solve(b);
     res.resize(n);
     if (levels) *levels = lv;
     if (dres_de) dres_de->resize(n);
     for (int k = 0; k < n; ++k) {
-      double e = lv(0) + lv(1) * ink[k] + lv(2) * bg[k] - grey[k];
+      double e = lv.dot(basis(k, fr.ring[k], fr.frame[k], fr.bg[k])) - grey[k];
       const double a = std::abs(e);
       double de = 1.0;
       if (a > huber) {
@@ -172,6 +265,20 @@ struct Model {
 };
 
 }  // namespace
+
+double thinnest_band_px(const Eigen::Matrix3d& K, const marker::Geometry& g, const Eigen::Isometry3d& cam_T_landmark) {
+  const Eigen::Matrix3d H = plane_to_pixel(K, cam_T_landmark);
+  const Eigen::Vector3d c = H.col(2);  // the centre's image (homogeneous)
+  if (c.z() <= 0) return 0;
+  // d(pixel)/d(plane) at the centre and its smallest singular value.
+  Eigen::Matrix2d J;
+  J << H(0, 0) - c.x() / c.z() * H(2, 0), H(0, 1) - c.x() / c.z() * H(2, 1), H(1, 0) - c.y() / c.z() * H(2, 0),
+      H(1, 1) - c.y() / c.z() * H(2, 1);
+  J /= c.z();
+  const double f2 = J.squaredNorm(), det = J.determinant();
+  const double smin = std::sqrt(std::max(0.0, 0.5 * (f2 - std::sqrt(std::max(0.0, f2 * f2 - 4 * det * det)))));
+  return std::min(g.s(g.frame_stroke), g.s(g.margin)) * smin;
+}
 
 std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                                 const Eigen::Isometry3d& cam_T_landmark, double sigma_px, int max_pixels) {
@@ -193,47 +300,128 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
   const int iu0 = std::max(0, static_cast<int>(std::floor(u0))), iu1 = std::min(gray.cols - 1, static_cast<int>(std::ceil(u1)));
   const int iv0 = std::max(0, static_cast<int>(std::floor(v0))), iv1 = std::min(gray.rows - 1, static_cast<int>(std::ceil(v1)));
   if (iu0 > iu1 || iv0 > iv1) return out;
-  // Outside the QR symbol by 2.5 footprint sigmas (its modules are not modelled), inside the disc.
+  // Outside the QR symbol by 2.5 footprint sigmas (its modules are not modelled) and inside the disc.
+  // Where there are more such pixels than max_pixels, those nearest to the pattern's edges: the flat
+  // parts of the bands only set the levels, and a uniform subsample of a large disc (every 5th-7th
+  // row and column at 100 px) keeps too few of the edges' pixels; where even the pixels within
+  // kEdgeBandSigmas footprint sigmas (at least 1 px) of an edge are more, a uniform random sample of
+  // those. Distances are measured in the plane against the coarsest footprint over the disc (the
+  // largest singular value of d(plane)/d(pixel) on its rim): in the image they are then at least as
+  // near as said, nearer across the foreshortened direction.
   const double m_per_px = t.norm() / K(0, 0);
   const double clear = 0.5 * g.s(g.qr_side) + 2.5 * std::max(1.0, sigma_px) * m_per_px;
-  const long area = static_cast<long>(iu1 - iu0 + 1) * (iv1 - iv0 + 1);
-  const int stride = std::max(1, static_cast<int>(std::ceil(std::sqrt(0.6 * area / std::max(1, max_pixels)))));
-  for (int v = iv0; v <= iv1; v += stride) {
-    for (int u = iu0; u <= iu1; u += stride) {
+  double smax = 0;
+  for (int k = 0; k < 16; ++k) {
+    const double a = 2 * M_PI * k / 16;
+    const Eigen::Vector3d p = H * Eigen::Vector3d(Rp * std::cos(a), Rp * std::sin(a), 1.0);
+    const Eigen::Vector3d w = Hinv * (p / p.z());
+    const double x = w.x() / w.z(), y = w.y() / w.z();
+    Eigen::Matrix2d J;
+    J << Hinv(0, 0) - x * Hinv(2, 0), Hinv(0, 1) - x * Hinv(2, 1), Hinv(1, 0) - y * Hinv(2, 0), Hinv(1, 1) - y * Hinv(2, 1);
+    J /= w.z();
+    // The largest singular value of J, from its Frobenius norm and determinant.
+    const double f2 = J.squaredNorm(), det = J.determinant();
+    smax = std::max(smax, std::sqrt(0.5 * (f2 + std::sqrt(std::max(0.0, f2 * f2 - 4 * det * det)))));
+  }
+  const double Ro = g.s(g.ring_outer_radius), Ri = g.s(g.ring_inner_radius), Rn = g.s(g.notch_outer_radius);
+  const double ao = 0.5 * g.side(), ai = ao - g.s(g.frame_stroke);
+  const double sn = std::sin(g.notch_half_angle), cn = std::cos(g.notch_half_angle);
+  struct Candidate {
+    Eigen::Vector2i at;
+    double edge_px;  // distance to the nearest edge
+  };
+  std::vector<Candidate> disc;
+  for (int v = iv0; v <= iv1; ++v) {
+    for (int u = iu0; u <= iu1; ++u) {
       const Eigen::Vector3d w = Hinv * Eigen::Vector3d(u, v, 1.0);
       if (w.z() == 0) continue;
       const double x = w.x() / w.z(), y = w.y() / w.z();
-      if (std::hypot(x, y) < Rp && std::max(std::abs(x), std::abs(y)) > clear) out.emplace_back(u, v);
+      const double r = std::sqrt(x * x + y * y), cheb = std::max(std::abs(x), std::abs(y));
+      if (r >= Rp || cheb <= clear) continue;
+      double d = std::min({std::abs(r - Ro), std::abs(r - Ri), Rp - r, std::abs(cheb - ao), std::abs(cheb - ai)});
+      if (x > 0) {
+        const double dn = x * sn - std::abs(y) * cn;  // > 0 inside the notch's wedge
+        if (dn > -d) d = std::min(d, std::abs(r - Rn));
+        if (r > Ri - d && r < Rn + d) d = std::min(d, std::abs(dn));
+      }
+      disc.push_back({Eigen::Vector2i(u, v), d / smax});
     }
   }
+  const auto n_max = static_cast<std::size_t>(std::max(0, max_pixels));
+  if (disc.size() > n_max) {
+    const double band_px = std::max(1.0, kEdgeBandSigmas * std::sqrt(sigma_px * sigma_px + 1.0 / 12));
+    const auto in_band = std::partition(disc.begin(), disc.end(), [&](const Candidate& c) { return c.edge_px <= band_px; });
+    const auto n_band = static_cast<std::size_t>(in_band - disc.begin());
+    if (n_band <= n_max) {
+      std::nth_element(in_band, disc.begin() + n_max, disc.end(),
+                       [](const Candidate& a, const Candidate& b) { return a.edge_px < b.edge_px; });
+      disc.resize(n_max);
+    } else {
+      // A fixed hash of the pixel's position: the same pixels for every call (both branches are
+      // compared on one sample), and no regular pattern to alias with the rows.
+      const double keep = static_cast<double>(n_max) / n_band;
+      const auto threshold = static_cast<std::uint64_t>(keep * 18446744073709551615.0);
+      disc.erase(std::remove_if(disc.begin(), disc.end(),
+                                [&](const Candidate& c) {
+                                  if (c.edge_px > band_px) return true;
+                                  std::uint64_t h = (static_cast<std::uint64_t>(c.at.x()) << 32) ^ static_cast<std::uint64_t>(c.at.y());
+                                  h += 0x9e3779b97f4a7c15ULL;  // splitmix64's finaliser
+                                  h = (h ^ (h >> 30)) * 0xbf58476d1ce4e5b9ULL;
+                                  h = (h ^ (h >> 27)) * 0x94d049bb133111ebULL;
+                                  h ^= h >> 31;
+                                  return h > threshold;
+                                }),
+                 disc.end());
+    }
+  }
+  out.reserve(disc.size());
+  for (const auto& c : disc) out.push_back(c.at);
   return out;
 }
 
 PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                      const std::vector<Eigen::Vector2i>& pixels, double contrast,
-                                     const Eigen::Isometry3d& initial, double sigma_px, int max_iterations) {
+                                     const Eigen::Isometry3d& initial, double sigma_px, bool shading,
+                                     int max_iterations) {
   PhotometricResult out;
-  if (pixels.size() < 30) return out;
-  Model m{gray, K, g, pixels, {}, std::max(2.0, 0.06 * contrast)};
+  if (pixels.size() < 30 || initial.translation().z() <= 0) return out;
+  Model m{gray, K, g, pixels};
+  m.huber = std::max(2.0, 0.06 * contrast);
   m.grey.reserve(pixels.size());
   for (const auto& p : pixels) m.grey.push_back(gray.at<uint8_t>(p.y(), p.x()));
+  m.shading = shading;
+  if (shading) {
+    const Eigen::Vector3d c = K * initial.translation();
+    const double radius_px = K(0, 0) * g.extent_radius() / initial.translation().z();
+    for (const auto& p : pixels) {
+      m.du.push_back((p.x() - c.x() / c.z()) / radius_px);
+      m.dv.push_back((p.y() - c.y() / c.z()) / radius_px);
+    }
+  }
   Eigen::Isometry3d T = initial;
   double sigma = std::max(0.3, sigma_px);
-  std::vector<double> ink, bg;
+  Fractions fr;
   Eigen::VectorXd r, r2;
-  if (!m.residuals(T, sigma, r, ink, bg)) return out;
+  if (!m.residuals(T, sigma, r, fr)) return out;
   double cost = r.squaredNorm();
   double lambda = 1e-3;
   const int n = static_cast<int>(pixels.size());
   Eigen::MatrixXd J(n, 7);
-  // J: the pose's 6 columns analytically through the plane points (each pixel's plane point under
-  // the 6 perturbed homographies, times the model's gradient there; the levels held fixed), the
-  // blur's by a forward difference. r must hold the residuals at (T, sigma).
+  // J: the pose's 6 columns through the plane points (each pixel's plane point under the 6 perturbed
+  // homographies, times the model's gradient there), the blur's analytic (Model::fractions). r must
+  // hold the residuals at (T, sigma).
   std::vector<double> grad, dres;
   std::vector<Eigen::Vector2d> plane;
-  Eigen::Vector3d lv;
+  Basis lv;
   const auto jacobian = [&]() {
-    if (!m.residuals(T, sigma, r, ink, bg, &lv, &dres, &grad, &plane)) return false;
+    if (!m.residuals(T, sigma, r, fr, &lv, &dres, &grad, &plane)) return false;
+    // d(model)/d(fraction) per pixel: each ink's level (with its shading), the background's.
+    std::vector<double> c_ring(n), c_frame(n);
+    for (int k = 0; k < n; ++k) {
+      const double light = shading ? lv(5) * m.du[k] + lv(6) * m.dv[k] : 0.0;
+      c_ring[k] = lv(3) + light;
+      c_frame[k] = (m.separate_inks ? lv(4) : lv(3)) + light;
+    }
     for (int j = 0; j < 6; ++j) {
       pose::Vector6d d = pose::Vector6d::Zero();
       const double h = j < 3 ? 1e-6 * T.translation().norm() : 1e-6;
@@ -242,13 +430,26 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
       for (int k = 0; k < n; ++k) {
         const Eigen::Vector3d w = Hj * Eigen::Vector3d(pixels[k].x(), pixels[k].y(), 1.0);
         const double dx = (w.x() / w.z() - plane[k].x()) / h, dy = (w.y() / w.z() - plane[k].y()) / h;
-        const double* gk = grad.data() + 4 * k;
-        J(k, j) = dres[k] * (lv(1) * (gk[0] * dx + gk[1] * dy) + lv(2) * (gk[2] * dx + gk[3] * dy));
+        const double* gk = grad.data() + kGrad * k;
+        J(k, j) = c_ring[k] * (gk[0] * dx + gk[1] * dy) + c_frame[k] * (gk[2] * dx + gk[3] * dy) +
+                  lv(7) * (gk[4] * dx + gk[5] * dy);
       }
     }
-    const double h = 1e-3;
-    if (!m.residuals(T, sigma + h, r2, ink, bg)) return false;
-    J.col(6) = (r2 - r) / h;
+    for (int k = 0; k < n; ++k) {
+      const double* gk = grad.data() + kGrad * k;
+      J(k, 6) = c_ring[k] * gk[6] + c_frame[k] * gk[7] + lv(7) * gk[8];
+    }
+    // The levels follow the pose and the blur (variable projection): to first order the columns
+    // lose their part that the levels' basis can absorb (Kaufman's approximation; without it the
+    // columns were 10-50% off the finite differences of the projected residuals, with it 0.1-1%).
+    // The levels are a plain least-squares fit, so the projection is unweighted, then the Huber
+    // weights' derivatives apply.
+    Eigen::MatrixXd B(n, 8);
+    for (int k = 0; k < n; ++k) B.row(k) = m.basis(k, fr.ring[k], fr.frame[k], fr.bg[k]).transpose();
+    Eigen::Matrix<double, 8, 8> BtB = B.transpose() * B;
+    BtB.diagonal() += Basis::Constant(1e-9 * n);
+    J -= B * BtB.ldlt().solve(B.transpose() * J);
+    for (int k = 0; k < n; ++k) J.row(k) *= dres[k];
     return true;
   };
   Eigen::Matrix<double, 7, 7> A;
@@ -263,7 +464,7 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
       const Eigen::Matrix<double, 7, 1> step = -Ad.ldlt().solve(gradient);
       const Eigen::Isometry3d Tn = pose::perturbed(T, step.head<6>());
       const double sn = std::clamp(sigma + step(6), 0.05, 6.0);
-      if (m.residuals(Tn, sn, r2, ink, bg) && r2.squaredNorm() < cost) {
+      if (m.residuals(Tn, sn, r2, fr) && r2.squaredNorm() < cost) {
         const double rel = (cost - r2.squaredNorm()) / std::max(cost, 1e-30);
         T = Tn;
         sigma = sn;

@@ -164,6 +164,48 @@ TEST(Detect, ThinBandsFarAwayLeaveTheCornersAndThePoseUnbiased) {
   EXPECT_LT(median(rotation_deg), 0.12);
 }
 
+// 0.6-1.2 m, 30 deg, 2 px of defocus: the bands are 10-40 px wide, but the blur still pulls every
+// edge locator (each edge's blurred profile is bent by the next edge's) and the edge points' pose
+// tilts. The photometric fit on the pixels next to the pattern's edges models the blur instead
+// (docs/detect.md, "photometric pose"; the thinnest band here, the frame's stroke across the
+// foreshortened direction, is 2.5-5 footprint sigmas wide, under kPhotometricBandToBlur's 8).
+// Measured on these 8 views: median 0.013 deg photometric against 0.046 deg from the edge points
+// (photometric_pose = false).
+TEST(Detect, NearDefocusedViewsArePosedPhotometrically) {
+  Scene s;
+  std::vector<double> photometric_deg, edges_deg;
+  int k = 0;
+  for (double dist : {0.6, 1.2}) {
+    for (double roll : {20.0, 110.0, 200.0, 290.0}) {
+      qrl::imaging::RenderOptions opt;
+      opt.defocus_sigma_px = 2.0;
+      opt.noise_sigma = 2;
+      opt.seed = static_cast<std::uint64_t>(++k);
+      auto r = s.render(dist, 30, opt, 3.0, roll);
+      for (bool photometric : {true, false}) {
+        qrl::detect::Options o;
+        o.decode = false;
+        o.photometric_pose = photometric;
+        auto d = qrl::detect::detect(r.image, s.cam, o);
+        ASSERT_EQ(d.landmarks.size(), 1u) << dist << " m, roll " << roll;
+        const auto& lm = d.landmarks[0];
+        ASSERT_TRUE(lm.pose.has_value()) << dist << " m, roll " << roll;
+        EXPECT_EQ(lm.photometric, photometric);
+        const double err = qrl::pose::rotation_error(lm.pose->best.cam_T_landmark, r.truth[0].cam_T_landmark);
+        (photometric ? photometric_deg : edges_deg).push_back(err * 180 / M_PI);
+      }
+    }
+  }
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  };
+  std::printf("near defocused: rotation median %.4f deg photometric, %.4f deg edge points\n", median(photometric_deg),
+              median(edges_deg));
+  EXPECT_LT(median(photometric_deg), 0.5 * median(edges_deg));
+  EXPECT_LT(median(photometric_deg), 0.025);
+}
+
 // 6-7 m, 30 deg, 2 px of defocus: the edge points are biased by as much as what tells the two
 // planar branches apart (docs/detect.md, "photometric pose"); the edge points' pose
 // (photometric_pose = false) takes the mirror branch in 4 of these 8 views and is 0.9-2.6 deg off in

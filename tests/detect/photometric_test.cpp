@@ -1,0 +1,146 @@
+// The photometric pose refinement (src/detect/photometric.cpp) on its own: from a pose near the
+// truth, on rendered views whose blur and light it must model.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <set>
+#include <utility>
+
+#include "../../src/detect/internal.hpp"
+#include "qrlandmark/imaging.hpp"
+#include "qrlandmark/pose.hpp"
+
+namespace qrl::detect::internal {
+namespace {
+
+const char* kObject = "Ob_Mark:001fridge  060*070*180cup     ,bottle  ,milk    kitchen cold    ,white   ,tall    000";
+
+struct View {
+  camera::Camera cam = camera::paper_camera();
+  marker::Geometry g{};
+  marker::Pattern pattern{kObject};
+  imaging::Rendered render(double dist, double yaw_deg, double roll_deg, const imaging::RenderOptions& opt) {
+    imaging::SceneLandmark lm{&pattern, imaging::view_pose(dist, yaw_deg * M_PI / 180, 0.05, roll_deg * M_PI / 180, {0, 0}, &cam)};
+    return imaging::render(cam, lm, opt);
+  }
+};
+
+// The truth moved by 0.3 deg and 2 mm per metre of range: where the edge fit leaves it, roughly.
+Eigen::Isometry3d nudged(const Eigen::Isometry3d& truth) {
+  pose::Vector6d d;
+  const double z = truth.translation().z();
+  d << 0.002 * z, -0.0015 * z, 0.002 * z, 0.3 * M_PI / 180, -0.2 * M_PI / 180, 0.1 * M_PI / 180;
+  return pose::perturbed(truth, d);
+}
+
+double deg(double rad) { return rad * 180 / M_PI; }
+
+// Near with uneven light (+-30% across the image): without the light gradient among the levels the
+// model's single paper and ink levels are wrong by up to 15% at the disc's sides and the pose tilts
+// to explain it; with it (`shading`, the detector's choice for rings of 40 px and more) the gradient
+// is absorbed. Measured: median 0.020 deg with shading against 0.138 deg without.
+TEST(Photometric, UnevenLightIsAbsorbedByTheShadingLevels) {
+  View v;
+  std::vector<double> with, without;
+  int k = 0;
+  for (double roll : {10.0, 100.0, 190.0, 280.0}) {
+    imaging::RenderOptions opt;
+    opt.defocus_sigma_px = 1.5;
+    opt.noise_sigma = 1;
+    opt.seed = static_cast<std::uint64_t>(++k);
+    opt.illumination_gradient = Eigen::Vector2d(0.6, 0.3);
+    const imaging::Rendered r = v.render(0.7, 30, roll, opt);
+    const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
+    const Eigen::Isometry3d start = nudged(truth);
+    const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 1.5, kPhotometricMaxPixels);
+    for (bool shading : {true, false}) {
+      const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 200, start, 1.5, shading);
+      ASSERT_TRUE(p.ok) << "roll " << roll;
+      (shading ? with : without).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
+    }
+  }
+  std::sort(with.begin(), with.end());
+  std::sort(without.begin(), without.end());
+  const double med_with = 0.5 * (with[1] + with[2]), med_without = 0.5 * (without[1] + without[2]);
+  std::printf("uneven light: rotation median %.4f deg with shading, %.4f deg without\n", med_with, med_without);
+  EXPECT_LT(med_with, 0.3 * med_without);
+  EXPECT_LT(with.back(), 0.05);
+}
+
+// The blur is a parameter of the fit: from a start 0.7 px off, it comes back to the renderer's
+// Gaussian (the renderer's pixel box is the model's 1/12 px^2), and the pose with it. This
+// exercises the analytic sigma column of the Jacobian. Measured: sigma 0.796 / 1.503 / 2.497 px for
+// 0.8 / 1.5 / 2.5, rotation 0.022 / 0.030 / 0.043 deg, translation 0.5 / 1.3 / 3.0 mm at 2 m (the
+// same with 20 iterations instead of 6: converged).
+TEST(Photometric, FitsTheBlurItIsShown) {
+  View v;
+  for (double blur : {0.8, 1.5, 2.5}) {
+    imaging::RenderOptions opt;
+    opt.defocus_sigma_px = blur;
+    opt.noise_sigma = 1;
+    opt.seed = 7;
+    const imaging::Rendered r = v.render(2.0, 35, 40, opt);
+    const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
+    const Eigen::Isometry3d start = nudged(truth);
+    const double sigma0 = blur + 0.7;
+    const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, sigma0, kPhotometricMaxPixels);
+    const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 200, start, sigma0, true);
+    ASSERT_TRUE(p.ok) << "blur " << blur;
+    EXPECT_NEAR(p.sigma_px, blur, 0.1 * blur + 0.05) << "blur " << blur;
+    EXPECT_LT(deg(pose::rotation_error(p.cam_T_landmark, truth)), 0.08) << "blur " << blur;
+    EXPECT_LT((p.cam_T_landmark.translation() - truth.translation()).norm(), 0.0025 * truth.translation().norm()) << "blur " << blur;
+  }
+}
+
+// The pixel set: a far disc's every pixel (outside the QR symbol) when they are fewer than the cap;
+// a near disc's capped set, all of them next to the pattern's edges, the same on every call.
+TEST(Photometric, PixelsAreTheWholeFarDiscOrTheEdgesOfANearOne) {
+  View v;
+  imaging::RenderOptions opt;
+  opt.defocus_sigma_px = 1.0;
+  const auto inside_disc_outside_code = [&](const std::vector<Eigen::Vector2i>& px, const Eigen::Isometry3d& T) {
+    Eigen::Matrix3d H;
+    H << T.linear().col(0), T.linear().col(1), T.translation();
+    const Eigen::Matrix3d Hinv = (v.cam.K * H).inverse();
+    for (const auto& p : px) {
+      const Eigen::Vector3d w = Hinv * Eigen::Vector3d(p.x(), p.y(), 1.0);
+      const double x = w.x() / w.z(), y = w.y() / w.z();
+      if (std::hypot(x, y) >= v.g.extent_radius() || std::max(std::abs(x), std::abs(y)) <= 0.5 * v.g.qr_side) return false;
+    }
+    return true;
+  };
+  {
+    const imaging::Rendered r = v.render(6.0, 30, 20, opt);
+    const Eigen::Isometry3d& T = r.truth[0].cam_T_landmark;
+    const auto px = photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kPhotometricMaxPixels);
+    EXPECT_GT(px.size(), 300u);
+    EXPECT_LT(px.size(), static_cast<std::size_t>(kPhotometricMaxPixels));
+    EXPECT_TRUE(inside_disc_outside_code(px, T));
+    // All of them: with a cap of 10 times more, the same set.
+    EXPECT_EQ(photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, 10 * kPhotometricMaxPixels), px);
+  }
+  {
+    const imaging::Rendered r = v.render(0.7, 30, 20, opt);
+    const Eigen::Isometry3d& T = r.truth[0].cam_T_landmark;
+    const auto px = photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kPhotometricMaxPixels);
+    EXPECT_GT(px.size(), static_cast<std::size_t>(0.9 * kPhotometricMaxPixels));
+    EXPECT_LE(px.size(), static_cast<std::size_t>(1.1 * kPhotometricMaxPixels));
+    EXPECT_TRUE(inside_disc_outside_code(px, T));
+    EXPECT_EQ(photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kPhotometricMaxPixels), px);
+    // Next to the edges: each pixel's grey level differs from its 5x5 neighbourhood's extremes,
+    // i.e. an edge passes within 2 px (the disc's flat parts are most of its 200 000 pixels).
+    int near_edge = 0;
+    for (const auto& p : px) {
+      const cv::Rect box(std::max(0, p.x() - 2), std::max(0, p.y() - 2), 5, 5);
+      double lo = 0, hi = 0;
+      cv::minMaxLoc(r.image(box & cv::Rect(0, 0, r.image.cols, r.image.rows)), &lo, &hi);
+      near_edge += hi - lo > 40;
+    }
+    EXPECT_GT(near_edge, 0.9 * static_cast<double>(px.size()));
+  }
+}
+
+}  // namespace
+}  // namespace qrl::detect::internal
