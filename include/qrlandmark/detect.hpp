@@ -50,10 +50,11 @@ struct Options {
   // estimated from the ring's edge). Reads 1.2-1.7x further; costs ~10-30 ms per landmark where it
   // runs (1.3-2.5 m with the paper's camera). A video loop that only needs the pose can turn it off.
   bool joint_read = true;
-  // Step 3, for rings under 80 px (beyond ~1.5 m with the paper's camera): refine the pose on the
-  // pixels of the printed disc (its known pattern, blurred by a fitted Gaussian) rather than on edge
-  // points; under 40 px (~3 m) both branches, and that fit chooses the branch (docs/detect.md,
-  // "photometric pose"). Costs 1-4 ms a landmark; a pose-only video loop may turn it off.
+  // Step 3: refine the pose on the pixels of the printed disc (its known pattern, blurred by a
+  // fitted Gaussian) rather than on edge points, where these are biased: for rings under 80 px
+  // (beyond ~1.5 m with the paper's camera), and nearer where the blur reaches across the thinnest
+  // band or the disc runs out of the image; under 40 px (~3 m) both branches, and that fit chooses
+  // the branch (docs/detect.md, "photometric pose"). Costs 1-6 ms a landmark where it runs.
   bool photometric_pose = true;
   // debugging
   bool keep_rejected = false;       // fill Detections::rejected
