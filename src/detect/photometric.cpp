@@ -60,14 +60,14 @@ const NormalTable& normal_table() {
 }
 inline double Phi(double z) {
   if (z >= NormalTable::kHi) return 1.0;
-  if (z <= NormalTable::kLo) return 0.0;
+  if (!(z > NormalTable::kLo)) return 0.0;  // also NaN (a degenerate footprint): no index from it
   const NormalTable& nt = normal_table();
   const double s = (z - NormalTable::kLo) * NormalTable::kStepsPerUnit;
   const int i = static_cast<int>(s);
   return NormalTable::hermite(nt.cdf, nt.pdf[i], nt.pdf[i + 1], i, s - i);
 }
 inline double phi(double z) {
-  if (z >= NormalTable::kHi || z <= NormalTable::kLo) return 0.0;
+  if (!(z > NormalTable::kLo && z < NormalTable::kHi)) return 0.0;
   const NormalTable& nt = normal_table();
   const double s = (z - NormalTable::kLo) * NormalTable::kStepsPerUnit;
   const int i = static_cast<int>(s);
