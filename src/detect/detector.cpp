@@ -138,6 +138,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
     // patterns where the labels put them, so only the right labelling decodes. Such a ring gets
     // corners and a pose only with the labelling that decodes, else it stays at the rings.
     std::optional<internal::ReadResult> early_read;
+    std::optional<double> blur;  // the ring's estimate_blur, measured once on first need (reads, pose)
     const auto other_notch_places_in_view = [&] {
       // Where the notch would be under the other 3 labellings (a quarter turn each): when all three
       // are in the image (and not the brightest arc), the notch found is the only one.
@@ -176,7 +177,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
           turned.corner_sigma_px[i] = frame->corner_sigma_px[(i + k) % 4];
         }
         const Eigen::Matrix3d Hk = internal::corner_homography(turned.corners_undistorted, g);
-        internal::ReadResult rr = internal::read_qr(gray, pinhole, Hk, ring, options);
+        internal::ReadResult rr = internal::read_qr(gray, pinhole, Hk, ring, options, blur);
         if (!rr.text.empty()) {
           early_read = std::move(rr);
           *frame = turned;
@@ -276,7 +277,8 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       // border). Elsewhere the edge points have no neighbour within reach of the blur, and their
       // fit, on every edge pixel, is the more precise (0.003 against 0.006 deg at 0.6 m with 1 px
       // of blur) and the cheaper (0.7 against 3.6 ms).
-      const double blur = options.photometric_pose ? internal::estimate_blur(gray, ring.outer) : 0.0;
+      if (options.photometric_pose && !blur) blur = internal::estimate_blur(gray, ring.outer);
+      const double blur_px = blur.value_or(0.0);
       const auto disc_cut = [&] {
         const Ellipse& e = ring.outer;
         const double k = g.extent_radius() / g.s(g.ring_outer_radius);
@@ -289,10 +291,10 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       if (options.photometric_pose &&
           (ring.outer.semi_major < internal::kPhotometricMaxRadiusPx ||
            internal::thinnest_band_px(camera.K, g, est.best.cam_T_landmark) <
-               internal::kPhotometricBandToBlur * std::sqrt(blur * blur + 1.0 / 12) ||
+               internal::kPhotometricBandToBlur * std::sqrt(blur_px * blur_px + 1.0 / 12) ||
            disc_cut())) {
         const std::vector<Eigen::Vector2i> pixels = internal::photometric_pixels(
-            gray, camera.K, g, est.best.cam_T_landmark, blur, internal::kPhotometricMaxPixels);
+            gray, camera.K, g, est.best.cam_T_landmark, blur_px, internal::kPhotometricMaxPixels);
         const double contrast = std::max(1.0, ring.paper_level - ring.ink_level);
         // Nearer than kPhotometricBranchRadiusPx the edge fit's branch is kept (none was wrong at
         // 0.6-3.6 m in the sweep) and only that branch is refined: half the cost where the disc has
@@ -302,10 +304,10 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         // matter and to be measured (under 40 px the 3 extra levels only add variance).
         const bool shading = !both;
         const internal::PhotometricResult pa =
-            internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.best.cam_T_landmark, blur, shading);
+            internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.best.cam_T_landmark, blur_px, shading);
         internal::PhotometricResult pb;
         if (est.alternative && both)
-          pb = internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.alternative->cam_T_landmark, blur, shading);
+          pb = internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.alternative->cam_T_landmark, blur_px, shading);
         if (!both && pa.ok) {
           est.best.cam_T_landmark = pa.cam_T_landmark;
           est.best.rms_error_px = pose::rms_reprojection_error(obs, pa.cam_T_landmark);
@@ -339,7 +341,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
     if (options.decode) {
       t = Clock::now();
       const Eigen::Matrix3d H = internal::corner_homography(frame->corners_undistorted, g);
-      internal::ReadResult rr = early_read ? std::move(*early_read) : internal::read_qr(gray, pinhole, H, ring, options);
+      internal::ReadResult rr = early_read ? std::move(*early_read) : internal::read_qr(gray, pinhole, H, ring, options, blur);
       if (!rr.text.empty()) {
         lm.payload_text = rr.text;
         lm.qr_version = rr.version;

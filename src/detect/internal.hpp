@@ -175,7 +175,9 @@ struct ReadResult {
   int version = 0;
   std::string error;
 };
+// `blur`: the ring's estimate_blur, measured here on first need and kept for the caller's next use
+// (the landmark's other reads and its photometric pose).
 ReadResult read_qr(const cv::Mat& gray, const camera::Camera& camera, const Eigen::Matrix3d& H_undistorted,
-                   const RingCandidate& ring, const Options& options);
+                   const RingCandidate& ring, const Options& options, std::optional<double>& blur);
 
 }  // namespace qrl::detect::internal

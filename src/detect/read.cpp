@@ -255,7 +255,7 @@ double estimate_blur(const cv::Mat& gray, const Ellipse& outer) {
 }
 
 ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::Matrix3d& H,
-                   const RingCandidate& ring, const Options& options) {
+                   const RingCandidate& ring, const Options& options, std::optional<double>& blur) {
   const marker::Geometry& g = options.geometry;
   const double half = 0.5 * g.s(g.qr_side);
   auto to_px = [&](double right, double up) {
@@ -406,9 +406,8 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
   // the Gaussian point-spread function measured on the ring's edge). Blur of half a module or more
   // merges the modules' samples into grey, and the local threshold cannot undo it where the modules
   // are several pixels wide (the joint solve below is for modules under 3 px and costs ~100 ms).
-  std::optional<double> blur;  // estimated once, when first needed
   if (best_px_per_module >= 0.9) {
-    blur = estimate_blur(gray, ring.outer);
+    if (!blur) blur = estimate_blur(gray, ring.outer);
     if (*blur >= kMinDeblurSigmaPx) {
       const cv::Rect box = symbol_box(2 * half / 21, 3 * *blur + 4);
       if (box.area() > 0 && box.area() < 400000) {
