@@ -27,6 +27,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <utility>
 
 #include "internal.hpp"
 
@@ -84,6 +85,21 @@ Eigen::Matrix3d plane_to_pixel(const Eigen::Matrix3d& K, const Eigen::Isometry3d
   return K * H;
 }
 
+// d(output)/d(input) of the homography M at the input point whose image (homogeneous) is w = M (in, 1).
+Eigen::Matrix2d homography_jacobian(const Eigen::Matrix3d& M, const Eigen::Vector3d& w) {
+  const double x = w.x() / w.z(), y = w.y() / w.z();
+  Eigen::Matrix2d J;
+  J << M(0, 0) - x * M(2, 0), M(0, 1) - x * M(2, 1), M(1, 0) - y * M(2, 0), M(1, 1) - y * M(2, 1);
+  return J / w.z();
+}
+
+// The smallest and the largest singular value of a 2x2 matrix, from its Frobenius norm and determinant.
+std::pair<double, double> singular_values(const Eigen::Matrix2d& J) {
+  const double f2 = J.squaredNorm(), det = J.determinant();
+  const double root = std::sqrt(std::max(0.0, f2 * f2 - 4 * det * det));
+  return {std::sqrt(std::max(0.0, 0.5 * (f2 - root))), std::sqrt(0.5 * (f2 + root))};
+}
+
 using Basis = Eigen::Matrix<double, 8, 1>;
 struct Fractions {
   std::vector<double> ring, frame, bg;
@@ -98,7 +114,7 @@ struct Model {
   const std::vector<Eigen::Vector2i>& px;
   std::vector<double> grey{};  // the pixels' grey levels
   double huber = 10;
-  bool shading = false, separate_inks = true;
+  bool shading = false;
   std::vector<double> du{}, dv{};  // with shading: the pixels' offsets from the disc's centre / its radius
 
   // The ring's ink, the frame's ink and the background fractions of every pixel under (T, sigma);
@@ -131,9 +147,7 @@ struct Model {
       // In front of the camera: the point's depth (R (x, y, 0) + t).z > 0.
       if (R(2, 0) * x + R(2, 1) * y + T.translation().z() <= 0) return false;
       // d(plane)/d(pixel) of the homography, and the footprint's covariance in the plane.
-      Eigen::Matrix2d J;
-      J << Hinv(0, 0) - x * Hinv(2, 0), Hinv(0, 1) - x * Hinv(2, 1), Hinv(1, 0) - y * Hinv(2, 0), Hinv(1, 1) - y * Hinv(2, 1);
-      J /= w.z();
+      const Eigen::Matrix2d J = homography_jacobian(Hinv, w);
       const Eigen::Matrix2d S = s2 * J * J.transpose();
       const double r = std::hypot(x, y);
       const double cr = r > 1e-12 ? x / r : 1, sr_ = r > 1e-12 ? y / r : 0;
@@ -214,14 +228,14 @@ struct Model {
   }
 
   // The linear levels' basis at pixel k: paper, the ring's ink and the frame's ink (each ink's
-  // contrast against the paper; with `separate_inks` false, one ink for both), the background's;
+  // contrast against the paper), the background's;
   // with `shading`, a planar light gradient across the disc, on the paper and on the inks
   // (illumination multiplies: (paper + ink) (1 + g . d) to first order).
   Basis basis(int k, double ring, double frame, double bg) const {
     Basis a = Basis::Zero();
     a(0) = 1;
-    a(3) = separate_inks ? ring : ring + frame;
-    a(4) = separate_inks ? frame : 0.0;
+    a(3) = ring;
+    a(4) = frame;
     a(7) = bg;
     if (shading) {
       a(1) = du[k], a(2) = dv[k];
@@ -271,12 +285,7 @@ double thinnest_band_px(const Eigen::Matrix3d& K, const marker::Geometry& g, con
   const Eigen::Vector3d c = H.col(2);  // the centre's image (homogeneous)
   if (c.z() <= 0) return 0;
   // d(pixel)/d(plane) at the centre and its smallest singular value.
-  Eigen::Matrix2d J;
-  J << H(0, 0) - c.x() / c.z() * H(2, 0), H(0, 1) - c.x() / c.z() * H(2, 1), H(1, 0) - c.y() / c.z() * H(2, 0),
-      H(1, 1) - c.y() / c.z() * H(2, 1);
-  J /= c.z();
-  const double f2 = J.squaredNorm(), det = J.determinant();
-  const double smin = std::sqrt(std::max(0.0, 0.5 * (f2 - std::sqrt(std::max(0.0, f2 * f2 - 4 * det * det)))));
+  const double smin = singular_values(homography_jacobian(H, c)).first;
   return std::min(g.s(g.frame_stroke), g.s(g.margin)) * smin;
 }
 
@@ -314,14 +323,7 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
   for (int k = 0; k < 16; ++k) {
     const double a = 2 * M_PI * k / 16;
     const Eigen::Vector3d p = H * Eigen::Vector3d(Rp * std::cos(a), Rp * std::sin(a), 1.0);
-    const Eigen::Vector3d w = Hinv * (p / p.z());
-    const double x = w.x() / w.z(), y = w.y() / w.z();
-    Eigen::Matrix2d J;
-    J << Hinv(0, 0) - x * Hinv(2, 0), Hinv(0, 1) - x * Hinv(2, 1), Hinv(1, 0) - y * Hinv(2, 0), Hinv(1, 1) - y * Hinv(2, 1);
-    J /= w.z();
-    // The largest singular value of J, from its Frobenius norm and determinant.
-    const double f2 = J.squaredNorm(), det = J.determinant();
-    smax = std::max(smax, std::sqrt(0.5 * (f2 + std::sqrt(std::max(0.0, f2 * f2 - 4 * det * det)))));
+    smax = std::max(smax, singular_values(homography_jacobian(Hinv, Hinv * (p / p.z()))).second);
   }
   const double Ro = g.s(g.ring_outer_radius), Ri = g.s(g.ring_inner_radius), Rn = g.s(g.notch_outer_radius);
   const double ao = 0.5 * g.side(), ai = ao - g.s(g.frame_stroke);
@@ -420,7 +422,7 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
     for (int k = 0; k < n; ++k) {
       const double light = shading ? lv(5) * m.du[k] + lv(6) * m.dv[k] : 0.0;
       c_ring[k] = lv(3) + light;
-      c_frame[k] = (m.separate_inks ? lv(4) : lv(3)) + light;
+      c_frame[k] = lv(4) + light;
     }
     for (int j = 0; j < 6; ++j) {
       pose::Vector6d d = pose::Vector6d::Zero();
