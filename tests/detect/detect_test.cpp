@@ -36,6 +36,21 @@ double max_corner_error(const qrl::detect::Landmark& lm, const qrl::imaging::Lan
   return e;
 }
 
+// A view 30 deg off-axis, pitched 3 deg, with 2 px of defocus and noise 2 (seed: the noise's).
+qrl::imaging::Rendered defocused_view(Scene& s, double dist, double roll_deg, std::uint64_t seed) {
+  qrl::imaging::RenderOptions opt;
+  opt.defocus_sigma_px = 2.0;
+  opt.noise_sigma = 2;
+  opt.seed = seed;
+  return s.render(dist, 30, opt, 3.0, roll_deg);
+}
+
+// The median of an even number of values.
+double median_of(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
 // A close view over clutter, slightly defocused and noisy (the close-up tests' scenes).
 qrl::imaging::RenderOptions close_view_options(std::uint64_t clutter_seed, std::uint64_t noise_seed) {
   qrl::imaging::RenderOptions opt;
@@ -156,12 +171,8 @@ TEST(Detect, ThinBandsFarAwayLeaveTheCornersAndThePoseUnbiased) {
     corner_px.push_back(max_corner_error(lm, r.truth[0]));
     rotation_deg.push_back(qrl::pose::rotation_error(lm.pose->best.cam_T_landmark, r.truth[0].cam_T_landmark) * 180 / M_PI);
   }
-  const auto median = [](std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-  };
-  EXPECT_LT(median(corner_px), 0.04);
-  EXPECT_LT(median(rotation_deg), 0.12);
+  EXPECT_LT(median_of(corner_px), 0.04);
+  EXPECT_LT(median_of(rotation_deg), 0.12);
 }
 
 // 0.6-1.2 m, 30 deg, 2 px of defocus: the bands are 10-40 px wide, but the blur still pulls every
@@ -177,11 +188,7 @@ TEST(Detect, NearDefocusedViewsArePosedPhotometrically) {
   int k = 0;
   for (double dist : {0.6, 1.2}) {
     for (double roll : {20.0, 110.0, 200.0, 290.0}) {
-      qrl::imaging::RenderOptions opt;
-      opt.defocus_sigma_px = 2.0;
-      opt.noise_sigma = 2;
-      opt.seed = static_cast<std::uint64_t>(++k);
-      auto r = s.render(dist, 30, opt, 3.0, roll);
+      auto r = defocused_view(s, dist, roll, static_cast<std::uint64_t>(++k));
       for (bool photometric : {true, false}) {
         qrl::detect::Options o;
         o.decode = false;
@@ -196,14 +203,10 @@ TEST(Detect, NearDefocusedViewsArePosedPhotometrically) {
       }
     }
   }
-  const auto median = [](std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-  };
-  std::printf("near defocused: rotation median %.4f deg photometric, %.4f deg edge points\n", median(photometric_deg),
-              median(edges_deg));
-  EXPECT_LT(median(photometric_deg), 0.5 * median(edges_deg));
-  EXPECT_LT(median(photometric_deg), 0.025);
+  std::printf("near defocused: rotation median %.4f deg photometric, %.4f deg edge points\n", median_of(photometric_deg),
+              median_of(edges_deg));
+  EXPECT_LT(median_of(photometric_deg), 0.5 * median_of(edges_deg));
+  EXPECT_LT(median_of(photometric_deg), 0.025);
 }
 
 // 6-7 m, 30 deg, 2 px of defocus: the edge points are biased by as much as what tells the two
@@ -216,11 +219,7 @@ TEST(Detect, FarDefocusedViewsTakeTheRightBranchPhotometrically) {
   int wrong = 0, k = 0;
   for (double dist : {6.0, 7.0}) {
     for (double roll : {20.0, 110.0, 200.0, 290.0}) {
-      qrl::imaging::RenderOptions opt;
-      opt.defocus_sigma_px = 2.0;
-      opt.noise_sigma = 2;
-      opt.seed = static_cast<std::uint64_t>(++k);
-      auto r = s.render(dist, 30, opt, 3.0, roll);
+      auto r = defocused_view(s, dist, roll, static_cast<std::uint64_t>(++k));
       qrl::detect::Options o;
       o.decode = false;
       auto d = qrl::detect::detect(r.image, s.cam, o);
