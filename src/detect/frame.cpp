@@ -17,6 +17,14 @@
 namespace qrl::detect::internal {
 namespace {
 
+// The notch's place is taken from the homography test when its contrast leads the other three
+// labellings' places by this much (1 for paper against ink; blur and a coarse far frame lower it).
+constexpr double kNotchPlaceMargin = 0.3;
+// ... and when the notch is at least this deep in the image at each place (foreshortened): a far
+// notch is a pixel or two deep, blurred into the ring, and the corners' homography extrapolated to
+// the ring places it less exactly than the ring's own affine search does.
+constexpr double kMinNotchPlaceDepthPx = 4.0;
+
 struct Line {  // n . x = d, |n| = 1
   Eigen::Vector2d n = Eigen::Vector2d::UnitX();
   double d = 0;
@@ -214,6 +222,39 @@ Notch find_notch(const cv::Mat& gray, const RingCandidate& ring, const marker::G
   return n;
 }
 
+// The notch's place under a labelling, seen through its homography H ({o} metres -> undistorted
+// px): the mean grey over the middle of the notch (half its depth, 0.6 of its width) as a share of
+// the ring's paper - ink, 0 for ink and 1 for paper; NaN when fewer than 3/4 of the samples are in
+// view or the notch is too shallow in the image (kMinNotchPlaceDepthPx).
+double notch_place_contrast(const cv::Mat& gray, const camera::Camera& cam, const Eigen::Matrix3d& H,
+                            const RingCandidate& ring, const marker::Geometry& g) {
+  constexpr int kRadii = 3, kAngles = 7;
+  const double r0 = g.s(g.ring_inner_radius), r1 = g.s(g.notch_outer_radius);
+  const auto image_of = [&](double x, double y) -> std::optional<Eigen::Vector2d> {
+    const Eigen::Vector3d p = H * Eigen::Vector3d(x, y, 1.0);
+    if (!(p.z() > 0)) return std::nullopt;
+    return to_image(cam, p.head<2>() / p.z());
+  };
+  const auto inner = image_of(r0, 0), outer = image_of(r1, 0);
+  if (!inner || !outer || (*outer - *inner).norm() < kMinNotchPlaceDepthPx) return std::numeric_limits<double>::quiet_NaN();
+  double sum = 0;
+  int n = 0;
+  for (int i = 0; i < kRadii; ++i) {
+    const double r = r0 + (r1 - r0) * (0.25 + 0.5 * i / (kRadii - 1));
+    for (int j = 0; j < kAngles; ++j) {
+      const double a = g.notch_half_angle * 0.6 * (2.0 * j / (kAngles - 1) - 1.0);
+      const auto p = image_of(r * std::cos(a), r * std::sin(a));
+      if (!p) continue;
+      const double v = sample(gray, p->x(), p->y());
+      if (std::isnan(v)) continue;
+      sum += v;
+      ++n;
+    }
+  }
+  if (4 * n < 3 * kRadii * kAngles) return std::numeric_limits<double>::quiet_NaN();
+  return (sum / n - ring.ink_level) / std::max(1.0, ring.paper_level - ring.ink_level);
+}
+
 // The frame predicted from the ring alone, for landmarks too small for a clean outline: the outer
 // ellipse is the affine image of the circle (far away the projection is nearly affine), the notch
 // fixes the rotation, and the orientation of a front view (det < 0 from {o} to the image) fixes the
@@ -344,19 +385,38 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
     std::reverse(csig.begin(), csig.end());
   }
 
-  // --- labels: of the 4 cyclic labellings, the one whose +x of {o} points at the ring's notch
+  // --- labels: of the 4 cyclic labellings, the one whose +x of {o} points at the ring's notch.
+  // With the corners known, the notch's place under each labelling is sampled through the corners'
+  // homography (exact under perspective); the ring's affine notch search above is only a first cue.
+  // Close up and strongly tilted, the affine circle at the notch's radius leaves the ring on the
+  // foreshortened side and finds the paper inside it "brighter" than the notch (a half turn off in
+  // 11 of about 1000 sweep poses under 1 m, yaw 60-70 deg). Where the notch's place is out of view
+  // under some labelling, the nearest labelling to the affine notch as before.
   const double r_mid = 0.5 * (g.s(g.ring_inner_radius) + g.s(g.notch_outer_radius));
+  std::array<double, 4> place_contrast;
+  bool all_places_in_view = true;
   int kbest = 0;
   double best_d = std::numeric_limits<double>::infinity();
   for (int k = 0; k < 4; ++k) {
     std::array<Eigen::Vector2d, 4> lab;
     for (int i = 0; i < 4; ++i) lab[i] = c[(i + k) % 4];
-    const Eigen::Vector3d x = corner_homography(lab, g) * Eigen::Vector3d(r_mid, 0, 1.0);
+    const Eigen::Matrix3d H = corner_homography(lab, g);
+    const Eigen::Vector3d x = H * Eigen::Vector3d(r_mid, 0, 1.0);
     const double d = (to_image(cam, x.head<2>() / x.z()) - notch.px).norm();
     if (d < best_d) {
       best_d = d;
       kbest = k;
     }
+    place_contrast[k] = notch_place_contrast(gray, cam, H, ring, g);
+    all_places_in_view = all_places_in_view && !std::isnan(place_contrast[k]);
+  }
+  if (all_places_in_view) {
+    const int kb = static_cast<int>(std::max_element(place_contrast.begin(), place_contrast.end()) - place_contrast.begin());
+    double second = -std::numeric_limits<double>::infinity();
+    for (int k = 0; k < 4; ++k)
+      if (k != kb) second = std::max(second, place_contrast[k]);
+    // The notch is paper in an ink ring: about 1 at its place, about 0 at the other three.
+    if (place_contrast[kb] - second >= kNotchPlaceMargin) kbest = kb;
   }
   fit.notch_contrast = notch.contrast;
   fit.notch_second_contrast = notch.second_contrast;

@@ -469,6 +469,38 @@ TEST(Detect, CloseTiltedRingWithASecondBrightArcIsLabelledByTheRead) {
   }
 }
 
+// Close up and strongly tilted (0.5-0.6 m, yaw 45-70 deg, rolled so the notch sits on the
+// foreshortened side), the affine circle at the notch's radius leaves the ring and finds the paper
+// inside it brighter than the notch: these six views from the detector sweep (seed 2) were labelled
+// a quarter or half turn off, with a confident unflagged pose 90-180 deg wrong and no read. The
+// notch's place sampled through the corners' homography labels them right, and the code then reads.
+TEST(Detect, CloseTiltedViewsAreLabelledByTheNotchSeenInPerspective) {
+  Scene s;
+  struct View {
+    double dist, yaw, pitch, roll, off_u, off_v, blur, noise;
+  };
+  const View views[] = {{0.6, 60, -3.561, 91.9, -130.5, 12.82, 0, 0},   {0.5, 60, 4.281, 93.25, -1.426, 0, 1, 4},
+                        {0.5, 70, -0.3362, 94.44, -3.796, 0, 1, 4},     {0.5, 70, 1.413, 110.3, -7.042, 0, 1, 4},
+                        {0.6, 70, -0.6152, 76.85, -155.7, 6.573, 1, 4}, {0.5, 45, 4.305, 230, -3.283, 0, 0, 0}};
+  int k = 0;
+  for (const View& v : views) {
+    qrl::imaging::RenderOptions opt;
+    opt.defocus_sigma_px = v.blur;
+    opt.noise_sigma = v.noise;
+    opt.seed = 40 + k++;
+    const auto r = s.render(v.dist, v.yaw, opt, v.pitch, v.roll, {v.off_u, v.off_v});
+    const auto d = qrl::detect::detect(r.image, s.cam);
+    ASSERT_EQ(d.landmarks.size(), 1u) << "roll " << v.roll;
+    const auto& lm = d.landmarks[0];
+    ASSERT_NE(lm.stage, qrl::detect::Stage::Rings) << "roll " << v.roll;
+    EXPECT_LT(max_corner_error(lm, r.truth[0]), 1.0) << "roll " << v.roll;
+    ASSERT_TRUE(lm.pose.has_value()) << "roll " << v.roll;
+    EXPECT_LT(qrl::rad2deg(qrl::pose::rotation_error(lm.pose->best.cam_T_landmark, r.truth[0].cam_T_landmark)), 0.5)
+        << "roll " << v.roll;
+    EXPECT_EQ(lm.stage, qrl::detect::Stage::Decoded) << "roll " << v.roll << ": " << lm.read_error;
+  }
+}
+
 // Closer still (0.38-0.45 m) neither the ring nor its hole fits the 480 rows. The landmark may then go
 // unreported, but nothing else may be: a finder pattern of its code has the radial profile of a ring
 // along its sides and would claim a landmark 6-8 m away (it has no unique notch: a light diagonal in
