@@ -36,6 +36,25 @@ Eigen::Vector2d ellipse_point(const Ellipse& e, double phi, Eigen::Vector2d* nor
   return e.center + u * x + w * y;
 }
 
+EllipseWalk::EllipseWalk(const Ellipse& e, int n)
+    : center_(e.center),
+      u_(std::cos(e.angle), std::sin(e.angle)),
+      w_(-std::sin(e.angle), std::cos(e.angle)),
+      a_(e.semi_major),
+      b_(e.semi_minor),
+      cos_step_(std::cos(2 * M_PI / std::max(1, n))),
+      sin_step_(std::sin(2 * M_PI / std::max(1, n))) {}
+
+Eigen::Vector2d EllipseWalk::next(Eigen::Vector2d* normal) {
+  const double x = a_ * c_, y = b_ * s_;
+  if (normal) *normal = (u_ * (x / (a_ * a_)) + w_ * (y / (b_ * b_))).normalized();
+  const Eigen::Vector2d p = center_ + u_ * x + w_ * y;
+  const double c = c_ * cos_step_ - s_ * sin_step_;
+  s_ = s_ * cos_step_ + c_ * sin_step_;
+  c_ = c;
+  return p;
+}
+
 double ellipse_distance(const Ellipse& e, const Eigen::Vector2d& p) {
   const double c = std::cos(e.angle), s = std::sin(e.angle);
   const Eigen::Vector2d d = p - e.center;

@@ -44,6 +44,19 @@ std::optional<Ellipse> fit_ellipse(std::vector<Eigen::Vector2d>& points, double 
                                    std::vector<Eigen::Vector2d>* inliers = nullptr);
 // Point on the ellipse at parameter angle phi, and its outward unit normal.
 Eigen::Vector2d ellipse_point(const Ellipse& e, double phi, Eigen::Vector2d* normal = nullptr);
+// The points ellipse_point(e, 2 pi i / n) for i = 0, 1, ..., n - 1 in turn (and their normals),
+// by a rotation recurrence instead of two sincos a point: the ring tests walk thousands of such
+// points per image. (The recurrence drifts by about 1e-16 a step: 1e-13 px after 360.)
+class EllipseWalk {
+ public:
+  EllipseWalk(const Ellipse& e, int n);
+  // The next point (the first call gives i = 0).
+  Eigen::Vector2d next(Eigen::Vector2d* normal = nullptr);
+
+ private:
+  Eigen::Vector2d center_, u_, w_;
+  double a_, b_, cos_step_, sin_step_, c_ = 1, s_ = 0;
+};
 // Approximate geometric distance of p to the ellipse (px).
 double ellipse_distance(const Ellipse& e, const Eigen::Vector2d& p);
 

@@ -59,11 +59,11 @@ std::vector<Eigen::Vector2d> edge_points(const cv::Mat& gray, const Ellipse& gue
   std::vector<Eigen::Vector2d> pts;
   pts.reserve(n);
   int seen = 0;
+  EllipseWalk walk(guess, n);
   for (int i = 0; i < n; ++i) {
     if (seen - static_cast<int>(pts.size()) > max_misses) break;
-    const double phi = 2 * M_PI * i / n;
     Eigen::Vector2d nrm;
-    const Eigen::Vector2d p = ellipse_point(guess, phi, &nrm);
+    const Eigen::Vector2d p = walk.next(&nrm);
     const Eigen::Vector2d dir = dark_inside ? nrm : Eigen::Vector2d(-nrm);
     if (!in_image(gray, p - search_px * dir) || !in_image(gray, p + search_px * dir)) continue;
     ++seen;
@@ -84,9 +84,9 @@ void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c,
   // medians taken from these are settled long before a large ring's hundreds of rays x dozens of samples.
   const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.0), 32, 180);
   const int m = std::clamp(static_cast<int>((r1 - r0) * r / 0.7), 2, 8);
+  EllipseWalk walk(e, n);
   for (int i = 0; i < n; ++i) {
-    const double phi = 2 * M_PI * i / n;
-    const Eigen::Vector2d p = ellipse_point(e, phi);
+    const Eigen::Vector2d p = walk.next();
     double sum = 0;
     int cnt = 0;
     for (int j = 0; j < m; ++j) {
@@ -129,8 +129,9 @@ double angular_agreement(const cv::Mat& gray, const Ellipse& e, double ratio, do
   };
   const double ring_lo = std::max(0.5 * (1 + ratio), 0.88);
   int good = 0, seen = 0;
+  EllipseWalk walk(e, n);
   for (int i = 0; i < n; ++i) {
-    const Eigen::Vector2d p = ellipse_point(e, 2 * M_PI * i / n);
+    const Eigen::Vector2d p = walk.next();
     if (!in_image(gray, e.center + 0.97 * (p - e.center))) continue;
     ++seen;
     const double ring = mean_on_ray(p, ring_lo, 0.97), inside = mean_on_ray(p, 0.58, 0.72);
@@ -414,9 +415,10 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       const double halfway = 0.5 * (ring_level + inner_high);
       const int n = edge_samples(rc.outer);
       std::vector<Eigen::Vector2d> xpts, xin;
+      EllipseWalk walk(rc.outer, n);
       for (int i = 0; i < n; ++i) {
         Eigen::Vector2d nrm;
-        const Eigen::Vector2d p = ellipse_point(rc.outer, 2 * M_PI * i / n, &nrm);
+        const Eigen::Vector2d p = walk.next(&nrm);
         if (auto s = level_crossing(gray, p, nrm, 0.0, 1.5, halfway)) xpts.push_back(p + *s * nrm);
       }
       if (auto xf = fit_ellipse(xpts, std::max(0.5, 0.05 * width), &xin); xf && xf->points >= 0.65 * n) {
