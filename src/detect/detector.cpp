@@ -293,8 +293,12 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
            internal::thinnest_band_px(camera.K, g, est.best.cam_T_landmark) <
                internal::kPhotometricBandToBlur * std::sqrt(blur_px * blur_px + 1.0 / 12) ||
            disc_cut())) {
+        // Far away the QR symbol's modules are finer than a pixel and its image is nearly one grey:
+        // it is then modelled as a square of its own level and its pixels, with the frame's, join
+        // the fit (nearer, its modules are unknown texture and its pixels are left out).
+        const bool qr_level = ring.outer.semi_major < internal::kPhotometricQrLevelRadiusPx;
         const std::vector<Eigen::Vector2i> pixels = internal::photometric_pixels(
-            gray, camera.K, g, est.best.cam_T_landmark, blur_px, internal::kPhotometricMaxPixels);
+            gray, camera.K, g, est.best.cam_T_landmark, blur_px, internal::kPhotometricMaxPixels, qr_level);
         const double contrast = std::max(1.0, ring.paper_level - ring.ink_level);
         // Nearer than kPhotometricBranchRadiusPx the edge fit's branch is kept (none was wrong at
         // 0.6-3.6 m in the sweep) and only that branch is refined: half the cost where the disc has
@@ -304,10 +308,10 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         // matter and to be measured (under 40 px the 3 extra levels only add variance).
         const bool shading = !both;
         const internal::PhotometricResult pa =
-            internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.best.cam_T_landmark, blur_px, shading);
+            internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.best.cam_T_landmark, blur_px, shading, qr_level);
         internal::PhotometricResult pb;
         if (est.alternative && both)
-          pb = internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.alternative->cam_T_landmark, blur_px, shading);
+          pb = internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.alternative->cam_T_landmark, blur_px, shading, qr_level);
         if (!both && pa.ok) {
           est.best.cam_T_landmark = pa.cam_T_landmark;
           est.best.rms_error_px = pose::rms_reprojection_error(obs, pa.cam_T_landmark);

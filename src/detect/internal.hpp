@@ -152,17 +152,22 @@ JointResult refine_joint(const JointInput& input, const Eigen::Isometry3d& initi
 inline constexpr double kPhotometricBranchRadiusPx = 40.0;
 inline constexpr double kPhotometricMaxRadiusPx = 80.0;
 inline constexpr double kPhotometricBandToBlur = 8.0;
+// Under this ring radius (about 3.8 m on the paper camera, where the object payload's 2.68 mm
+// modules are 0.6 px) the QR symbol is one unknown grey in the photometric model, and its pixels and
+// the frame's are fitted; nearer, they are left out (docs/detect.md, "photometric pose").
+inline constexpr double kPhotometricQrLevelRadiusPx = 32.0;
 // The image width (px) of the pattern's thinnest band (the frame's stroke, the margin) across its
 // most foreshortened direction, at the disc's centre.
 double thinnest_band_px(const Eigen::Matrix3d& K, const marker::Geometry& g, const Eigen::Isometry3d& cam_T_landmark);
 inline constexpr int kPhotometricMaxPixels = 1200;  // beyond this the pixels nearest to the edges
 inline constexpr double kEdgeBandSigmas = 1.5;      // a random sample of those this near, if more
 // The pixels the model covers under `cam_T_landmark`: inside the printed disc, outside the QR symbol
-// by 2.5 footprint sigmas, in the image; where there are more than `max_pixels`, the max_pixels
+// by 2.5 footprint sigmas (with `qr_level`, the symbol's too), in the image; where there are more than `max_pixels`, the max_pixels
 // nearest to the pattern's edges, or a fixed random sample of those within kEdgeBandSigmas
 // footprint sigmas of an edge where even these are more.
 std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
-                                                const Eigen::Isometry3d& cam_T_landmark, double sigma_px, int max_pixels);
+                                                const Eigen::Isometry3d& cam_T_landmark, double sigma_px, int max_pixels,
+                                                bool qr_level = false);
 struct PhotometricResult {
   bool ok = false;
   Eigen::Isometry3d cam_T_landmark = Eigen::Isometry3d::Identity();
@@ -174,11 +179,12 @@ struct PhotometricResult {
 };
 // The pose (and blur) that best predicts the pixels of the printed disc from the known pattern
 // (photometric.cpp's header); `contrast` = paper - ink (grey levels) sets the robust weight;
-// `shading`: a light gradient across the disc among the linear levels.
+// `shading`: a light gradient across the disc among the linear levels; `qr_level`: the QR symbol
+// as a square of one more unknown level (for pixels from photometric_pixels(..., qr_level = true)).
 PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                      const std::vector<Eigen::Vector2i>& pixels, double contrast,
                                      const Eigen::Isometry3d& initial, double sigma_px, bool shading,
-                                     int max_iterations = 6);
+                                     bool qr_level = false, int max_iterations = 6);
 // The image's blur (Gaussian sigma, px) measured on the ring's outer edge (read.cpp).
 double estimate_blur(const cv::Mat& gray, const Ellipse& outer);
 

@@ -9,7 +9,7 @@
 // 6 m, 30 deg). Near, with 2 px of blur, the edge points' pose is still 3-10x off what the pixels
 // give. The printed pattern is known exactly, so instead its image is predicted: each pixel of the
 // disc (outside the QR symbol, whose modules are unknown) is
-//   paper + ring_ink * c_ring + frame_ink * c_frame + background * c_bg
+//   paper + ring_ink * c_ring + frame_ink * c_frame + background * c_bg  (+ qr * c_qr, below)
 // (each level against the paper's; with `shading`, the paper and the inks also vary linearly across
 // the disc: a light gradient), where c_ring is the ring's ink (minus the notch), c_frame the frame's
 // and c_bg the surroundings beyond the disc, each seen through a Gaussian point-spread function of
@@ -19,6 +19,13 @@
 //   notch: the same band from R_i to R_n, times Phi(angular distance inside the +-15 deg wedge / s_n);
 //   frame: the blurred outer square minus the inner one, each a product of two Phi differences;
 //   background: Phi((r - R_p) / s_r).
+// Far away (`qr_level`) the QR symbol's modules are finer than a pixel and blur into one grey: the
+// symbol is then one more term, a blurred square of half-side qr_side / 2 with its own level
+// (c_qr), and the symbol's and the frame's pixels join the fit. Without it the pixels within 2.5
+// footprint sigmas of the symbol (at least 1 px) are left out, which beyond ~5 m is the whole frame:
+// the branch then rests on the ring and the margin alone. With it, in the detector sweep, the wrong
+// planar branch at yaw >= 15 fell from 27 to 12 of 3601 poses (seed 2) and from 44 to 27 of 3598
+// (seed 3), and the rotation error from 6 m on by a quarter.
 // The levels are solved linearly at every evaluation (variable projection); the pose and sigma by
 // Levenberg-Marquardt (the Jacobian analytic, projected off the levels' basis), with a Huber-like
 // weight (residuals beyond 6% of the ink-paper contrast count linearly) for specular spots and for
@@ -100,12 +107,12 @@ std::pair<double, double> singular_values(const Eigen::Matrix2d& J) {
   return {std::sqrt(std::max(0.0, 0.5 * (f2 - root))), std::sqrt(0.5 * (f2 + root))};
 }
 
-using Basis = Eigen::Matrix<double, 8, 1>;
+using Basis = Eigen::Matrix<double, 9, 1>;
 struct Fractions {
-  std::vector<double> ring, frame, bg;
+  std::vector<double> ring, frame, bg, qr;
 };
 
-constexpr int kGrad = 9;  // derivatives a pixel (Model::fractions)
+constexpr int kGrad = 12;  // derivatives a pixel (Model::fractions)
 
 struct Model {
   const cv::Mat& gray;
@@ -115,6 +122,7 @@ struct Model {
   std::vector<double> grey{};  // the pixels' grey levels
   double huber = 10;
   bool shading = false;
+  bool qr_level = false;  // the QR symbol as a square of one unknown grey (its modules unresolved)
   std::vector<double> du{}, dv{};  // with shading: the pixels' offsets from the disc's centre / its radius
 
   // The ring's ink, the frame's ink and the background fractions of every pixel under (T, sigma);
@@ -124,20 +132,21 @@ struct Model {
   // Every footprint spread is sqrt(sigma^2 + 1/12) times a fixed factor, so each term's argument z
   // has dz/dsigma = -z sigma / (sigma^2 + 1/12).
   bool fractions(const Eigen::Isometry3d& T, double sigma, std::vector<double>& ring, std::vector<double>& frame,
-                 std::vector<double>& bg, std::vector<double>* grad = nullptr,
+                 std::vector<double>& bg, std::vector<double>& qr, std::vector<double>* grad = nullptr,
                  std::vector<Eigen::Vector2d>* plane = nullptr) const {
     const Eigen::Matrix3d R = T.linear();
     const Eigen::Matrix3d Hinv = plane_to_pixel(K, T).inverse();
     ring.resize(px.size());
     frame.resize(px.size());
     bg.resize(px.size());
+    qr.assign(px.size(), 0.0);
     if (grad) grad->assign(kGrad * px.size(), 0.0);
     if (plane) plane->resize(px.size());
     const double s2 = sigma * sigma + 1.0 / 12;
     const double q = -sigma / s2;  // dz/dsigma = q z
     const double Ro = g.s(g.ring_outer_radius), Ri = g.s(g.ring_inner_radius), Rn = g.s(g.notch_outer_radius);
     const double Rp = g.extent_radius();
-    const double ao = 0.5 * g.side(), ai = ao - g.s(g.frame_stroke);
+    const double ao = 0.5 * g.side(), ai = ao - g.s(g.frame_stroke), aq = 0.5 * g.s(g.qr_side);
     const double sn = std::sin(g.notch_half_angle), cn = std::cos(g.notch_half_angle);
     constexpr double kReach = 5;  // in footprint sigmas: beyond it a term is 0 or 1
     for (std::size_t k = 0; k < px.size(); ++k) {
@@ -191,22 +200,26 @@ struct Model {
       }
       const double sx = std::sqrt(S(0, 0)), sy = std::sqrt(S(1, 1));
       double f = 0, df_dx = 0, df_dy = 0, df_ds = 0;
+      double fq = 0, dq_dx = 0, dq_dy = 0, dq_ds = 0;
       if (std::max(std::abs(x), std::abs(y)) < ao + kReach * std::max(sx, sy)) {
-        const auto square = [&](double a, double sign) {
+        // The blurred square of half-side a, and its derivatives times `sign` added to d_*.
+        const auto square = [&](double a, double sign, double& d_dx, double& d_dy, double& d_ds) {
           const double zx1 = (a - x) / sx, zx0 = (-a - x) / sx, zy1 = (a - y) / sy, zy0 = (-a - y) / sy;
           const double fx = Phi(zx1) - Phi(zx0), fy = Phi(zy1) - Phi(zy0);
           if (grad) {
             const double px1 = phi(zx1), px0 = phi(zx0), py1 = phi(zy1), py0 = phi(zy0);
-            df_dx += sign * (px0 - px1) / sx * fy;
-            df_dy += sign * fx * (py0 - py1) / sy;
-            df_ds += sign * q * ((zx1 * px1 - zx0 * px0) * fy + fx * (zy1 * py1 - zy0 * py0));
+            d_dx += sign * (px0 - px1) / sx * fy;
+            d_dy += sign * fx * (py0 - py1) / sy;
+            d_ds += sign * q * ((zx1 * px1 - zx0 * px0) * fy + fx * (zy1 * py1 - zy0 * py0));
           }
           return fx * fy;
         };
-        f = square(ao, 1.0) - square(ai, -1.0);
+        f = square(ao, 1.0, df_dx, df_dy, df_ds) - square(ai, -1.0, df_dx, df_dy, df_ds);
+        if (qr_level) fq = square(aq, 1.0, dq_dx, dq_dy, dq_ds);
       }
       ring[k] = c;
       frame[k] = f;
+      qr[k] = fq;
       const bool near_rim = r > Rp - kReach * s_r;
       bg[k] = near_rim ? Phi((r - Rp) / s_r) : 0.0;
       if (grad) {
@@ -222,6 +235,9 @@ struct Model {
         gk[6] = dc_ds;
         gk[7] = df_ds;
         gk[8] = q * zb * pb;
+        gk[9] = dq_dx;
+        gk[10] = dq_dy;
+        gk[11] = dq_ds;
       }
     }
     return true;
@@ -231,12 +247,13 @@ struct Model {
   // contrast against the paper), the background's;
   // with `shading`, a planar light gradient across the disc, on the paper and on the inks
   // (illumination multiplies: (paper + ink) (1 + g . d) to first order).
-  Basis basis(int k, double ring, double frame, double bg) const {
+  Basis basis(int k, double ring, double frame, double bg, double qr) const {
     Basis a = Basis::Zero();
     a(0) = 1;
     a(3) = ring;
     a(4) = frame;
     a(7) = bg;
+    a(8) = qr;
     if (shading) {
       a(1) = du[k], a(2) = dv[k];
       a(5) = (ring + frame) * du[k], a(6) = (ring + frame) * dv[k];
@@ -248,12 +265,12 @@ struct Model {
   bool residuals(const Eigen::Isometry3d& T, double sigma, Eigen::VectorXd& res, Fractions& fr,
                  Basis* levels = nullptr, std::vector<double>* dres_de = nullptr,
                  std::vector<double>* grad = nullptr, std::vector<Eigen::Vector2d>* plane = nullptr) const {
-    if (!fractions(T, sigma, fr.ring, fr.frame, fr.bg, grad, plane)) return false;
+    if (!fractions(T, sigma, fr.ring, fr.frame, fr.bg, fr.qr, grad, plane)) return false;
     const int n = static_cast<int>(px.size());
-    Eigen::Matrix<double, 8, 8> A = Eigen::Matrix<double, 8, 8>::Zero();
+    Eigen::Matrix<double, 9, 9> A = Eigen::Matrix<double, 9, 9>::Zero();
     Basis b = Basis::Zero();
     for (int k = 0; k < n; ++k) {
-      const Basis a = basis(k, fr.ring[k], fr.frame[k], fr.bg[k]);
+      const Basis a = basis(k, fr.ring[k], fr.frame[k], fr.bg[k], fr.qr[k]);
       A.selfadjointView<Eigen::Lower>().rankUpdate(a);
       b += a * grey[k];
     }
@@ -264,7 +281,7 @@ struct Model {
     if (levels) *levels = lv;
     if (dres_de) dres_de->resize(n);
     for (int k = 0; k < n; ++k) {
-      double e = lv.dot(basis(k, fr.ring[k], fr.frame[k], fr.bg[k])) - grey[k];
+      double e = lv.dot(basis(k, fr.ring[k], fr.frame[k], fr.bg[k], fr.qr[k])) - grey[k];
       const double a = std::abs(e);
       double de = 1.0;
       if (a > huber) {
@@ -290,7 +307,8 @@ double thinnest_band_px(const Eigen::Matrix3d& K, const marker::Geometry& g, con
 }
 
 std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
-                                                const Eigen::Isometry3d& cam_T_landmark, double sigma_px, int max_pixels) {
+                                                const Eigen::Isometry3d& cam_T_landmark, double sigma_px, int max_pixels,
+                                                bool qr_level) {
   std::vector<Eigen::Vector2i> out;
   const Eigen::Vector3d t = cam_T_landmark.translation();
   if (t.z() <= 0) return out;
@@ -318,7 +336,8 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
   // largest singular value of d(plane)/d(pixel) on its rim): in the image they are then at least as
   // near as said, nearer across the foreshortened direction.
   const double m_per_px = t.norm() / K(0, 0);
-  const double clear = 0.5 * g.s(g.qr_side) + 2.5 * std::max(1.0, sigma_px) * m_per_px;
+  const double aq = 0.5 * g.s(g.qr_side);
+  const double clear = qr_level ? -1.0 : aq + 2.5 * std::max(1.0, sigma_px) * m_per_px;
   double smax = 0;
   for (int k = 0; k < 16; ++k) {
     const double a = 2 * M_PI * k / 16;
@@ -341,6 +360,7 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
       const double r = std::sqrt(x * x + y * y), cheb = std::max(std::abs(x), std::abs(y));
       if (r >= Rp || cheb <= clear) continue;
       double d = std::min({std::abs(r - Ro), std::abs(r - Ri), Rp - r, std::abs(cheb - ao), std::abs(cheb - ai)});
+      if (qr_level) d = std::min(d, std::abs(cheb - aq));
       if (x > 0) {
         const double dn = x * sn - std::abs(y) * cn;  // > 0 inside the notch's wedge
         if (dn > -d) d = std::min(d, std::abs(r - Rn));
@@ -384,7 +404,7 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
 PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                      const std::vector<Eigen::Vector2i>& pixels, double contrast,
                                      const Eigen::Isometry3d& initial, double sigma_px, bool shading,
-                                     int max_iterations) {
+                                     bool qr_level, int max_iterations) {
   PhotometricResult out;
   if (pixels.size() < 30 || initial.translation().z() <= 0) return out;
   Model m{gray, K, g, pixels};
@@ -392,6 +412,7 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   m.grey.reserve(pixels.size());
   for (const auto& p : pixels) m.grey.push_back(gray.at<uint8_t>(p.y(), p.x()));
   m.shading = shading;
+  m.qr_level = qr_level;
   if (shading) {
     const Eigen::Vector3d c = K * initial.translation();
     const double radius_px = K(0, 0) * g.extent_radius() / initial.translation().z();
@@ -434,21 +455,21 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
         const double dx = (w.x() / w.z() - plane[k].x()) / h, dy = (w.y() / w.z() - plane[k].y()) / h;
         const double* gk = grad.data() + kGrad * k;
         J(k, j) = c_ring[k] * (gk[0] * dx + gk[1] * dy) + c_frame[k] * (gk[2] * dx + gk[3] * dy) +
-                  lv(7) * (gk[4] * dx + gk[5] * dy);
+                  lv(7) * (gk[4] * dx + gk[5] * dy) + lv(8) * (gk[9] * dx + gk[10] * dy);
       }
     }
     for (int k = 0; k < n; ++k) {
       const double* gk = grad.data() + kGrad * k;
-      J(k, 6) = c_ring[k] * gk[6] + c_frame[k] * gk[7] + lv(7) * gk[8];
+      J(k, 6) = c_ring[k] * gk[6] + c_frame[k] * gk[7] + lv(7) * gk[8] + lv(8) * gk[11];
     }
     // The levels follow the pose and the blur (variable projection): to first order the columns
     // lose their part that the levels' basis can absorb (Kaufman's approximation; without it the
     // columns were 10-50% off the finite differences of the projected residuals, with it 0.1-1%).
     // The levels are a plain least-squares fit, so the projection is unweighted, then the Huber
     // weights' derivatives apply.
-    Eigen::MatrixXd B(n, 8);
-    for (int k = 0; k < n; ++k) B.row(k) = m.basis(k, fr.ring[k], fr.frame[k], fr.bg[k]).transpose();
-    Eigen::Matrix<double, 8, 8> BtB = B.transpose() * B;
+    Eigen::MatrixXd B(n, 9);
+    for (int k = 0; k < n; ++k) B.row(k) = m.basis(k, fr.ring[k], fr.frame[k], fr.bg[k], fr.qr[k]).transpose();
+    Eigen::Matrix<double, 9, 9> BtB = B.transpose() * B;
     BtB.diagonal() += Basis::Constant(1e-9 * n);
     J -= B * BtB.ldlt().solve(B.transpose() * J);
     for (int k = 0; k < n; ++k) J.row(k) *= dres[k];

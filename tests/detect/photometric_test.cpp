@@ -94,6 +94,44 @@ TEST(Photometric, FitsTheBlurItIsShown) {
   }
 }
 
+// Far away (8-12 m, the ring 10-15 px) the QR symbol's modules are finer than a pixel: modelled as
+// one grey square (`qr_level`, the detector's choice under kPhotometricQrLevelRadiusPx), its pixels
+// and the frame's join the fit, where without it they are left out and only the ring and the margin
+// carry the pose. 24 sharp views at yaw 30-45 deg, refined each way from where the edge fit leaves a
+// far pose. Measured: median rotation error 0.091 deg with, 0.125 deg without. (Its effect on the
+// planar branch, 27 -> 12 wrong of 3601 sweep poses at yaw >= 15, is in docs/results.md.)
+TEST(Photometric, FarCodeAsOneGreyAddsTheFrameToTheFit) {
+  View v;
+  std::vector<double> err_with, err_without;
+  int k = 0;
+  for (double dist : {8.0, 10.0, 12.0})
+    for (double yaw : {30.0, 45.0})
+      for (double roll : {15.0, 105.0, 195.0, 285.0}) {
+        imaging::RenderOptions opt;
+        opt.noise_sigma = 2;
+        opt.seed = static_cast<std::uint64_t>(++k);
+        const imaging::Rendered r = v.render(dist, yaw, roll, opt);
+        const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
+        // Where the edge fit leaves a far pose, roughly: a quarter pixel across, 0.3% in range.
+        pose::Vector6d d;
+        const double z = truth.translation().z(), px = z / v.cam.fx();
+        d << 0.25 * px, -0.2 * px, 0.003 * z, 0.2 * M_PI / 180, -0.15 * M_PI / 180, 0.1 * M_PI / 180;
+        const Eigen::Isometry3d start = pose::perturbed(truth, d);
+        for (bool qr_level : {true, false}) {
+          const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 0.5, kPhotometricMaxPixels, qr_level);
+          const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 0.5, false, qr_level);
+          ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll;
+          (qr_level ? err_with : err_without).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
+        }
+      }
+  std::sort(err_with.begin(), err_with.end());
+  std::sort(err_without.begin(), err_without.end());
+  const double med_with = 0.5 * (err_with[11] + err_with[12]), med_without = 0.5 * (err_without[11] + err_without[12]);
+  std::printf("far, code as one grey: rotation median %.3f deg with, %.3f deg without\n", med_with, med_without);
+  EXPECT_LT(med_with, 0.85 * med_without);
+  EXPECT_LT(err_with.back(), 0.5);
+}
+
 // The pixel set: a far disc's every pixel (outside the QR symbol) when they are fewer than the cap;
 // a near disc's capped set, all of them next to the pattern's edges, the same on every call.
 TEST(Photometric, PixelsAreTheWholeFarDiscOrTheEdgesOfANearOne) {
