@@ -390,11 +390,12 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
   // homography (exact under perspective); the ring's affine notch search above is only a first cue.
   // Close up and strongly tilted, the affine circle at the notch's radius leaves the ring on the
   // foreshortened side and finds the paper inside it "brighter" than the notch (a half turn off in
-  // 11 of about 1000 sweep poses under 1 m, yaw 60-70 deg). Where the notch's place is out of view
-  // under some labelling, the nearest labelling to the affine notch as before.
+  // 11 of about 1000 sweep poses under 1 m, yaw 60-70 deg). Where the notch's place under some
+  // labelling is out of view or under kMinNotchPlaceDepthPx deep, or no place leads by
+  // kNotchPlaceMargin, the labelling nearest to the affine notch, as before.
   const double r_mid = 0.5 * (g.s(g.ring_inner_radius) + g.s(g.notch_outer_radius));
   std::array<double, 4> place_contrast;
-  bool all_places_in_view = true;
+  bool all_places_measured = true;
   int kbest = 0;
   double best_d = std::numeric_limits<double>::infinity();
   for (int k = 0; k < 4; ++k) {
@@ -408,9 +409,9 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
       kbest = k;
     }
     place_contrast[k] = notch_place_contrast(gray, cam, H, ring, g);
-    all_places_in_view = all_places_in_view && !std::isnan(place_contrast[k]);
+    all_places_measured = all_places_measured && !std::isnan(place_contrast[k]);
   }
-  if (all_places_in_view) {
+  if (all_places_measured) {
     const int kb = static_cast<int>(std::max_element(place_contrast.begin(), place_contrast.end()) - place_contrast.begin());
     double second = -std::numeric_limits<double>::infinity();
     for (int k = 0; k < 4; ++k)
