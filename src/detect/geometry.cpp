@@ -25,15 +25,21 @@ Eigen::Matrix3d ellipse_conic(const Ellipse& e) {
   return C;
 }
 
+namespace {
+// The point of the ellipse (centre, axes u and w of lengths a and b) at the parameter angle whose
+// cosine and sine are cp and sp, and its outward unit normal.
+Eigen::Vector2d on_ellipse(const Eigen::Vector2d& center, const Eigen::Vector2d& u, const Eigen::Vector2d& w, double a,
+                           double b, double cp, double sp, Eigen::Vector2d* normal) {
+  const double x = a * cp, y = b * sp;
+  if (normal) *normal = (u * (x / (a * a)) + w * (y / (b * b))).normalized();
+  return center + u * x + w * y;
+}
+}  // namespace
+
 Eigen::Vector2d ellipse_point(const Ellipse& e, double phi, Eigen::Vector2d* normal) {
   const double c = std::cos(e.angle), s = std::sin(e.angle);
-  const Eigen::Vector2d u(c, s), w(-s, c);
-  const double x = e.semi_major * std::cos(phi), y = e.semi_minor * std::sin(phi);
-  if (normal) {
-    Eigen::Vector2d n = u * (x / (e.semi_major * e.semi_major)) + w * (y / (e.semi_minor * e.semi_minor));
-    *normal = n.normalized();
-  }
-  return e.center + u * x + w * y;
+  return on_ellipse(e.center, Eigen::Vector2d(c, s), Eigen::Vector2d(-s, c), e.semi_major, e.semi_minor, std::cos(phi),
+                    std::sin(phi), normal);
 }
 
 EllipseWalk::EllipseWalk(const Ellipse& e, int n)
@@ -46,9 +52,7 @@ EllipseWalk::EllipseWalk(const Ellipse& e, int n)
       sin_step_(std::sin(2 * M_PI / std::max(1, n))) {}
 
 Eigen::Vector2d EllipseWalk::next(Eigen::Vector2d* normal) {
-  const double x = a_ * c_, y = b_ * s_;
-  if (normal) *normal = (u_ * (x / (a_ * a_)) + w_ * (y / (b_ * b_))).normalized();
-  const Eigen::Vector2d p = center_ + u_ * x + w_ * y;
+  const Eigen::Vector2d p = on_ellipse(center_, u_, w_, a_, b_, c_, s_, normal);
   const double c = c_ * cos_step_ - s_ * sin_step_;
   s_ = s_ * cos_step_ + c_ * sin_step_;
   c_ = c;
