@@ -14,6 +14,7 @@
 #include "qrlandmark/common.hpp"
 #include "qrlandmark/detect.hpp"
 #include "qrlandmark/imaging.hpp"
+#include "median.hpp"
 
 namespace {
 
@@ -45,11 +46,7 @@ qrl::imaging::Rendered defocused_view(Scene& s, double dist, double roll_deg, st
   return s.render(dist, 30, opt, 3.0, roll_deg);
 }
 
-// The median of an even number of values.
-double median_of(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
+using qrl::test::median_of;
 
 // A close view over clutter, slightly defocused and noisy (the close-up tests' scenes).
 qrl::imaging::RenderOptions close_view_options(std::uint64_t clutter_seed, std::uint64_t noise_seed) {

@@ -11,6 +11,7 @@
 #include "../../src/detect/internal.hpp"
 #include "qrlandmark/imaging.hpp"
 #include "qrlandmark/pose.hpp"
+#include "median.hpp"
 
 namespace qrl::detect::internal {
 namespace {
@@ -61,12 +62,10 @@ TEST(Photometric, UnevenLightIsAbsorbedByTheShadingLevels) {
       (shading ? with : without).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
     }
   }
-  std::sort(with.begin(), with.end());
-  std::sort(without.begin(), without.end());
-  const double med_with = 0.5 * (with[1] + with[2]), med_without = 0.5 * (without[1] + without[2]);
+  const double med_with = test::median_of(with), med_without = test::median_of(without);
   std::printf("uneven light: rotation median %.4f deg with shading, %.4f deg without\n", med_with, med_without);
   EXPECT_LT(med_with, 0.3 * med_without);
-  EXPECT_LT(with.back(), 0.05);
+  EXPECT_LT(*std::max_element(with.begin(), with.end()), 0.05);
 }
 
 // The blur is a parameter of the fit: from a start 0.7 px off, it comes back to the renderer's
@@ -124,12 +123,10 @@ TEST(Photometric, FarCodeAsOneGreyAddsTheFrameToTheFit) {
           (qr_level ? err_with : err_without).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
         }
       }
-  std::sort(err_with.begin(), err_with.end());
-  std::sort(err_without.begin(), err_without.end());
-  const double med_with = 0.5 * (err_with[11] + err_with[12]), med_without = 0.5 * (err_without[11] + err_without[12]);
+  const double med_with = test::median_of(err_with), med_without = test::median_of(err_without);
   std::printf("far, code as one grey: rotation median %.3f deg with, %.3f deg without\n", med_with, med_without);
   EXPECT_LT(med_with, 0.85 * med_without);
-  EXPECT_LT(err_with.back(), 0.5);
+  EXPECT_LT(*std::max_element(err_with.begin(), err_with.end()), 0.5);
 }
 
 // The pixel set: a far disc's every pixel (outside the QR symbol) when they are fewer than the cap;
