@@ -476,9 +476,11 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
     return true;
   };
   Eigen::Matrix<double, 7, 7> A;
+  bool have_A = false;
   for (int iter = 0; iter < max_iterations; ++iter) {
     if (!jacobian()) return out;
     A = J.transpose() * J;
+    have_A = true;
     const Eigen::Matrix<double, 7, 1> gradient = J.transpose() * r;
     bool improved = false;
     for (int tries = 0; tries < 8; ++tries) {
@@ -503,8 +505,9 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
     }
     if (!improved) break;
   }
-  // The covariance from the last iteration's J^T J (at most one small step away: not recomputed).
-  if (out.iterations == 0) {
+  // The covariance from the last iteration's J^T J (at the pose, or one small step away: not
+  // recomputed).
+  if (!have_A) {
     if (!jacobian()) return out;
     A = J.transpose() * J;
   }
