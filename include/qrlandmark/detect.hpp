@@ -56,6 +56,11 @@ struct Options {
   // band or the disc runs out of the image; under 40 px (~3 m) both branches, and that fit chooses
   // the branch (docs/detect.md, "photometric pose"). Costs 1-6 ms a landmark where it runs.
   bool photometric_pose = true;
+  // The most pixels that fit uses (those nearest the pattern's edges, or a fixed sample of them):
+  // above 1200 it converges on 1200 and then takes one step on all. 4800 against 1200: the median
+  // rotation error 10-50% lower from 0.5 to 4 m in the detector sweep; BM_Detect at 3 m 1.5 ms
+  // (sharp) to 2.6 ms (noise 4) more. A loop that needs the speed more can set 1200.
+  int photometric_max_pixels = 4800;
   // debugging
   bool keep_rejected = false;       // fill Detections::rejected
   std::string validate() const;     // empty when valid, else names the bad field

@@ -72,6 +72,7 @@ std::string Options::validate() const {
   if (!(min_frame_side_px >= 4)) return "min_frame_side_px must be >= 4";
   if (!(min_notch_contrast > 0 && min_notch_contrast < 1)) return "min_notch_contrast must be in (0, 1)";
   if (!(corner_sigma_px >= 0)) return "corner_sigma_px must be >= 0";
+  if (!(photometric_max_pixels >= 100)) return "photometric_max_pixels must be >= 100";
   return {};
 }
 
@@ -298,7 +299,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         // the fit (nearer, its modules are unknown texture and its pixels are left out).
         const bool qr_level = ring.outer.semi_major < internal::kPhotometricQrLevelRadiusPx;
         const std::vector<Eigen::Vector2i> pixels = internal::photometric_pixels(
-            gray, camera.K, g, est.best.cam_T_landmark, blur_px, internal::kPhotometricMaxPixels, qr_level);
+            gray, camera.K, g, est.best.cam_T_landmark, blur_px, options.photometric_max_pixels, qr_level);
         const double contrast = std::max(1.0, ring.paper_level - ring.ink_level);
         // Nearer than kPhotometricBranchRadiusPx the edge fit's branch is kept (none was wrong at
         // 0.6-3.6 m in the sweep) and only that branch is refined: half the cost where the disc has
@@ -307,11 +308,34 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         // A light gradient across the disc is modelled where the disc is large enough for one to
         // matter and to be measured (under 40 px the 3 extra levels only add variance).
         const bool shading = !both;
-        const internal::PhotometricResult pa =
-            internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.best.cam_T_landmark, blur_px, shading, qr_level);
+        // Coarse to fine: the fit converges on an even subsample of the pixels, then takes one
+        // step on all of them (where there are more than that subsample). The covariance stays the
+        // subsample's: the residuals are correlated over the blur's footprint and the pose's error
+        // is mostly model error that more pixels do not average away (head-on at 1.6 m with 1 px of
+        // blur, 3.0 mm off against a 0.73 mm sigma from 1200 pixels; 4800 pixels give 2.7 mm and
+        // would claim 0.37 mm).
+        std::vector<Eigen::Vector2i> subsample;
+        if (pixels.size() > static_cast<std::size_t>(internal::kPhotometricCoarsePixels)) {
+          const double stride = static_cast<double>(pixels.size()) / internal::kPhotometricCoarsePixels;
+          for (int i = 0; i < internal::kPhotometricCoarsePixels; ++i)
+            subsample.push_back(pixels[static_cast<std::size_t>(i * stride)]);
+        }
+        const auto refine = [&](const Eigen::Isometry3d& initial) {
+          if (!subsample.empty()) {
+            const internal::PhotometricResult c =
+                internal::refine_photometric(gray, camera.K, g, subsample, contrast, initial, blur_px, shading, qr_level);
+            if (c.ok) {
+              internal::PhotometricResult f = internal::refine_photometric(gray, camera.K, g, pixels, contrast,
+                                                                           c.cam_T_landmark, c.sigma_px, shading, qr_level, 1);
+              if (f.ok) f.covariance = c.covariance;
+              return f;
+            }
+          }
+          return internal::refine_photometric(gray, camera.K, g, pixels, contrast, initial, blur_px, shading, qr_level);
+        };
+        const internal::PhotometricResult pa = refine(est.best.cam_T_landmark);
         internal::PhotometricResult pb;
-        if (est.alternative && both)
-          pb = internal::refine_photometric(gray, camera.K, g, pixels, contrast, est.alternative->cam_T_landmark, blur_px, shading, qr_level);
+        if (est.alternative && both) pb = refine(est.alternative->cam_T_landmark);
         if (!both && pa.ok) {
           est.best.cam_T_landmark = pa.cam_T_landmark;
           est.best.rms_error_px = pose::rms_reprojection_error(obs, pa.cam_T_landmark);

@@ -159,8 +159,8 @@ inline constexpr double kPhotometricQrLevelRadiusPx = 32.0;
 // The image width (px) of the pattern's thinnest band (the frame's stroke, the margin) across its
 // most foreshortened direction, at the disc's centre.
 double thinnest_band_px(const Eigen::Matrix3d& K, const marker::Geometry& g, const Eigen::Isometry3d& cam_T_landmark);
-inline constexpr int kPhotometricMaxPixels = 1200;  // beyond this the pixels nearest to the edges
-inline constexpr double kEdgeBandSigmas = 1.5;      // a random sample of those this near, if more
+inline constexpr double kEdgeBandSigmas = 1.5;  // Options::photometric_max_pixels: a sample of those this near
+inline constexpr int kPhotometricCoarsePixels = 1200;  // the fit's subsample before its step on all
 // The pixels the model covers under `cam_T_landmark`: inside the printed disc, outside the QR symbol
 // by 2.5 footprint sigmas (with `qr_level`, the symbol's too), in the image; where there are more than `max_pixels`, the max_pixels
 // nearest to the pattern's edges, or a fixed random sample of those within kEdgeBandSigmas

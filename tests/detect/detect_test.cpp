@@ -206,6 +206,47 @@ TEST(Detect, NearDefocusedViewsArePosedPhotometrically) {
   EXPECT_LT(median_of(photometric_deg), 0.025);
 }
 
+// Close and steeply tilted with 1 px of defocus and noise 4 over clutter (the sweep's cells where the
+// rotation was furthest from half AprilTag's): the frame's stroke is under 8 footprint sigmas across,
+// so the pose is photometric, on a disc with some 20000 pixels near its edges. The same views posed
+// on 1200 of them (photometric_max_pixels, the fit's budget before this test) and on the default
+// 4800 (converging on 1200, then one step on all): median 0.0060 against 0.0047 deg, worst 0.0162
+// against 0.0065 deg.
+TEST(Detect, NearTiltedDefocusedViewsArePosedOnManyPixels) {
+  Scene s;
+  std::vector<double> few_deg, many_deg;
+  for (int i = 0; i < 12; ++i) {
+    qrl::imaging::RenderOptions opt;
+    opt.background = qrl::imaging::Background::Clutter;
+    opt.clutter_seed = 900 + i;
+    opt.defocus_sigma_px = 1.0;
+    opt.noise_sigma = 4;
+    opt.seed = 40 + i;
+    const double yaw = (i % 2) ? 60.0 : -60.0;
+    auto r = s.render(0.7, yaw, opt, (i % 5) - 2.0, 30.0 * i, {(i % 3) * 15.0 - 15.0, (i % 4) * 10.0 - 15.0});
+    for (int budget : {1200, qrl::detect::Options{}.photometric_max_pixels}) {
+      qrl::detect::Options o;
+      o.decode = false;
+      o.photometric_max_pixels = budget;
+      auto d = qrl::detect::detect(r.image, s.cam, o);
+      ASSERT_EQ(d.landmarks.size(), 1u) << "view " << i;
+      const auto& lm = d.landmarks[0];
+      ASSERT_TRUE(lm.pose.has_value()) << "view " << i;
+      EXPECT_TRUE(lm.photometric) << "view " << i;
+      (budget == 1200 ? few_deg : many_deg)
+          .push_back(qrl::pose::rotation_error(lm.pose->best.cam_T_landmark, r.truth[0].cam_T_landmark) * 180 / M_PI);
+    }
+  }
+  const double worst_few = *std::max_element(few_deg.begin(), few_deg.end());
+  const double worst_many = *std::max_element(many_deg.begin(), many_deg.end());
+  std::printf("near tilted defocused (0.7 m, 60 deg): rotation median %.4f deg on 1200 pixels, %.4f deg on the "
+              "default budget; worst %.4f, %.4f deg\n",
+              median_of(few_deg), median_of(many_deg), worst_few, worst_many);
+  EXPECT_LT(median_of(many_deg), 0.85 * median_of(few_deg));
+  EXPECT_LT(worst_many, 0.6 * worst_few);
+  EXPECT_LT(median_of(many_deg), 0.0075);
+}
+
 // 6-7 m, 30 deg, 2 px of defocus: the edge points are biased by as much as what tells the two
 // planar branches apart (docs/detect.md, "photometric pose"); the edge points' pose
 // (photometric_pose = false) takes the mirror branch in 4 of these 8 views and is 0.9-2.6 deg off in

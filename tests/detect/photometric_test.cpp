@@ -38,6 +38,9 @@ Eigen::Isometry3d nudged(const Eigen::Isometry3d& truth) {
 
 double deg(double rad) { return rad * 180 / M_PI; }
 
+// The detector's pixel budget for the fit.
+const int kMaxPixels = Options{}.photometric_max_pixels;
+
 // Near with uneven light (+-30% across the image): without the light gradient among the levels the
 // model's single paper and ink levels are wrong by up to 15% at the disc's sides and the pose tilts
 // to explain it; with it (`shading`, the detector's choice for rings of 40 px and more) the gradient
@@ -55,7 +58,7 @@ TEST(Photometric, UnevenLightIsAbsorbedByTheShadingLevels) {
     const imaging::Rendered r = v.render(0.7, 30, roll, opt);
     const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
     const Eigen::Isometry3d start = nudged(truth);
-    const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 1.5, kPhotometricMaxPixels);
+    const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 1.5, kMaxPixels);
     for (bool shading : {true, false}) {
       const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 200, start, 1.5, shading);
       ASSERT_TRUE(p.ok) << "roll " << roll;
@@ -84,7 +87,7 @@ TEST(Photometric, FitsTheBlurItIsShown) {
     const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
     const Eigen::Isometry3d start = nudged(truth);
     const double sigma0 = blur + 0.7;
-    const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, sigma0, kPhotometricMaxPixels);
+    const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, sigma0, kMaxPixels);
     const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 200, start, sigma0, true);
     ASSERT_TRUE(p.ok) << "blur " << blur;
     EXPECT_NEAR(p.sigma_px, blur, 0.1 * blur + 0.05) << "blur " << blur;
@@ -117,7 +120,7 @@ TEST(Photometric, FarCodeAsOneGreyAddsTheFrameToTheFit) {
         d << 0.25 * px, -0.2 * px, 0.003 * z, 0.2 * M_PI / 180, -0.15 * M_PI / 180, 0.1 * M_PI / 180;
         const Eigen::Isometry3d start = pose::perturbed(truth, d);
         for (bool qr_level : {true, false}) {
-          const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 0.5, kPhotometricMaxPixels, qr_level);
+          const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 0.5, kMaxPixels, qr_level);
           const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 0.5, false, qr_level);
           ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll;
           (qr_level ? err_with : err_without).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
@@ -149,21 +152,21 @@ TEST(Photometric, PixelsAreTheWholeFarDiscOrTheEdgesOfANearOne) {
   {
     const imaging::Rendered r = v.render(6.0, 30, 20, opt);
     const Eigen::Isometry3d& T = r.truth[0].cam_T_landmark;
-    const auto px = photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kPhotometricMaxPixels);
+    const auto px = photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kMaxPixels);
     EXPECT_GT(px.size(), 300u);
-    EXPECT_LT(px.size(), static_cast<std::size_t>(kPhotometricMaxPixels));
+    EXPECT_LT(px.size(), static_cast<std::size_t>(kMaxPixels));
     EXPECT_TRUE(inside_disc_outside_code(px, T));
     // All of them: with a cap of 10 times more, the same set.
-    EXPECT_EQ(photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, 10 * kPhotometricMaxPixels), px);
+    EXPECT_EQ(photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, 10 * kMaxPixels), px);
   }
   {
     const imaging::Rendered r = v.render(0.7, 30, 20, opt);
     const Eigen::Isometry3d& T = r.truth[0].cam_T_landmark;
-    const auto px = photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kPhotometricMaxPixels);
-    EXPECT_GT(px.size(), static_cast<std::size_t>(0.9 * kPhotometricMaxPixels));
-    EXPECT_LE(px.size(), static_cast<std::size_t>(1.1 * kPhotometricMaxPixels));
+    const auto px = photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kMaxPixels);
+    EXPECT_GT(px.size(), static_cast<std::size_t>(0.9 * kMaxPixels));
+    EXPECT_LE(px.size(), static_cast<std::size_t>(1.1 * kMaxPixels));
     EXPECT_TRUE(inside_disc_outside_code(px, T));
-    EXPECT_EQ(photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kPhotometricMaxPixels), px);
+    EXPECT_EQ(photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, kMaxPixels), px);
     // Next to the edges: each pixel's grey level differs from its 5x5 neighbourhood's extremes,
     // i.e. an edge passes within 2 px (the disc's flat parts are most of its 200 000 pixels).
     int near_edge = 0;
