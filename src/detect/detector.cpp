@@ -314,8 +314,10 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         // is mostly model error that more pixels do not average away (head-on at 1.6 m with 1 px of
         // blur, 3.0 mm off against a 0.73 mm sigma from 1200 pixels; 4800 pixels give 2.7 mm and
         // would claim 0.37 mm).
+        // (Decided by the budget, not by the count: a hashed sample's count scatters about it.)
         std::vector<Eigen::Vector2i> subsample;
-        if (pixels.size() > static_cast<std::size_t>(internal::kPhotometricCoarsePixels)) {
+        if (options.photometric_max_pixels > internal::kPhotometricCoarsePixels &&
+            pixels.size() > static_cast<std::size_t>(internal::kPhotometricCoarsePixels)) {
           const double stride = static_cast<double>(pixels.size()) / internal::kPhotometricCoarsePixels;
           for (int i = 0; i < internal::kPhotometricCoarsePixels; ++i)
             subsample.push_back(pixels[static_cast<std::size_t>(i * stride)]);

@@ -210,7 +210,7 @@ TEST(Detect, NearDefocusedViewsArePosedPhotometrically) {
 // rotation was furthest from half AprilTag's): the frame's stroke is under 8 footprint sigmas across,
 // so the pose is photometric, on a disc with some 20000 pixels near its edges. The same views posed
 // on 1200 of them (photometric_max_pixels, the fit's budget before this test) and on the default
-// 4800 (converging on 1200, then one step on all): median 0.0060 against 0.0047 deg, worst 0.0162
+// 4800 (converging on 1200, then one step on all): median 0.0060 against 0.0047 deg, worst 0.0166
 // against 0.0065 deg.
 TEST(Detect, NearTiltedDefocusedViewsArePosedOnManyPixels) {
   Scene s;
