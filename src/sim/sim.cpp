@@ -279,8 +279,9 @@ Result approach(const Scene& scene, std::size_t target, const Pose2& world_T_sta
   dop.geometry = setup.geometry;
   dop.decode = false;  // decoding only at the reading pose
   // The photometric fit's pixel budget before session 11: the servo's final errors were the same with
-  // the detector's default 4800 (100 starts, seed 11: 2.38 against 2.31 mm, 0.154 against 0.149 deg
-  // median; odometry and the look's edge fit limit them), which cost 10% more wall time.
+  // the detector's default 4800 (eval servo, 100 starts, seed 11: 2.38 against 2.16 mm, 0.154 against
+  // 0.156 deg median, 55 starts worse and 45 better; odometry and the look's edge fit limit them),
+  // which cost 8-10% more wall time.
   dop.photometric_max_pixels = 1200;
   detect::Options read_options = dop;
   read_options.decode = true;
