@@ -329,7 +329,8 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
             if (c.ok) {
               internal::PhotometricResult f = internal::refine_photometric(gray, camera.K, g, pixels, contrast,
                                                                            c.cam_T_landmark, c.sigma_px, shading, qr_level, 1);
-              if (f.ok) f.covariance = c.covariance;
+              if (!f.ok) return c;  // (the step's pose left the plane: the subsample's fit stands)
+              f.covariance = c.covariance;
               return f;
             }
           }
