@@ -161,7 +161,9 @@ inline constexpr double kPhotometricQrLevelRadiusPx = 32.0;
 double thinnest_band_px(const Eigen::Matrix3d& K, const marker::Geometry& g, const Eigen::Isometry3d& cam_T_landmark);
 inline constexpr double kEdgeBandSigmas = 1.5;  // Options::photometric_max_pixels: a sample of those this near
 inline constexpr int kPhotometricCoarsePixels = 1200;  // the fit's subsample before its step on all
-// The pixels the model covers under `cam_T_landmark`: inside the printed disc, outside the QR symbol
+inline constexpr double kPhotometricBeyondRimSigmas = 2.0;  // the pixels beyond the disc's rim, footprint sigmas
+// The pixels the model covers under `cam_T_landmark`: inside the printed disc and beyond its rim by
+// kPhotometricBeyondRimSigmas footprint sigmas (at least as many px), outside the QR symbol
 // by 2.5 footprint sigmas (with `qr_level`, the symbol's too), in the image; where there are more than `max_pixels`, the max_pixels
 // nearest to the pattern's edges, or a fixed random sample of those within kEdgeBandSigmas
 // footprint sigmas of an edge where even these are more.
@@ -180,11 +182,12 @@ struct PhotometricResult {
 // The pose (and blur) that best predicts the pixels of the printed disc from the known pattern
 // (photometric.cpp's header); `contrast` = paper - ink (grey levels) sets the robust weight;
 // `shading`: a light gradient across the disc among the linear levels; `qr_level`: the QR symbol
-// as a square of one more unknown level (for pixels from photometric_pixels(..., qr_level = true)).
+// as a square of one more unknown level (for pixels from photometric_pixels(..., qr_level = true));
+// `background_sectors` (1..8): the surroundings' levels around the rim (1: one level for all).
 PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                      const std::vector<Eigen::Vector2i>& pixels, double contrast,
                                      const Eigen::Isometry3d& initial, double sigma_px, bool shading,
-                                     bool qr_level = false, int max_iterations = 6);
+                                     bool qr_level = false, int max_iterations = 6, int background_sectors = 8);
 // The image's blur (Gaussian sigma, px) measured on the ring's outer edge (read.cpp).
 double estimate_blur(const cv::Mat& gray, const Ellipse& outer);
 

@@ -30,13 +30,23 @@
 // Levenberg-Marquardt (the Jacobian analytic, projected off the levels' basis), with a Huber-like
 // weight (residuals beyond 6% of the ink-paper contrast count linearly) for specular spots and for
 // clutter bleeding into the margin.
+// The surroundings are not one level but 8 around the rim (`background_sectors`; linear in the
+// angle between nodes 45 deg apart), and the fit takes the pixels out to 2 footprint sigmas beyond
+// the rim too, whose own levels pin them (kPhotometricBeyondRimSigmas): over clutter the rim meets
+// light and dark shapes, and one level for all of them bent the ring's outer edge where they
+// differ. In the detector sweep (session 12) the clutter series' median rotation error fell by a
+// quarter and the wrong branch at 6.3-10 m from 10 to 3 poses (seed 3; docs/results.md). Without
+// the pixels beyond the rim, the sectors alone absorbed the rim's place (0.17 deg off at 2 m and
+// 35 deg, test Photometric.FitsTheBlurItIsShown, which one level passes under 0.08).
 #include <Eigen/Dense>
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <string>
 #include <utility>
 
 #include "internal.hpp"
+#include "qrlandmark/common.hpp"
 
 namespace qrl::detect::internal {
 namespace {
@@ -107,7 +117,13 @@ std::pair<double, double> singular_values(const Eigen::Matrix2d& J) {
   return {std::sqrt(std::max(0.0, 0.5 * (f2 - root))), std::sqrt(0.5 * (f2 + root))};
 }
 
-using Basis = Eigen::Matrix<double, 9, 1>;
+// The surroundings beyond the disc, seen through the blur at its rim, as Model::sectors levels around
+// it (a level per node, linear in the angle between nodes): over clutter the rim meets light and
+// dark shapes, and one level for all of it bends the ring's outer edge where they differ.
+constexpr int kMaxBgSectors = 8;  // refine_photometric's background_sectors at most
+constexpr int kLevels = 8 + kMaxBgSectors;  // paper, 2 shading, ring, frame, 2 inks' shading, qr, bg...
+constexpr int kBg0 = 8;                   // the first background level's index
+using Basis = Eigen::Matrix<double, kLevels, 1>;
 struct Fractions {
   std::vector<double> ring, frame, bg, qr;
 };
@@ -124,6 +140,12 @@ struct Model {
   bool shading = false;
   bool qr_level = false;  // the QR symbol as a square of one unknown grey (its modules unresolved)
   std::vector<double> du{}, dv{};  // with shading: the pixels' offsets from the disc's centre / its radius
+  // The background node before each pixel's angle about the disc's centre in the plane, and the
+  // weight of the node after it (the one before: 1 - it); set once from the initial pose (a node
+  // spans 45 deg: the fit's steps do not move a pixel's angle by a fraction of it that matters).
+  int sectors = kMaxBgSectors;
+  std::vector<int> sector{};
+  std::vector<double> sector_w{};
 
   // The ring's ink, the frame's ink and the background fractions of every pixel under (T, sigma);
   // false if a pixel's ray misses the plane or meets it behind the camera.
@@ -131,9 +153,9 @@ struct Model {
   // along sigma, 9 numbers a pixel: (ring, frame, background) x (x, y), then the three along sigma.
   // Every footprint spread is sqrt(sigma^2 + 1/12) times a fixed factor, so each term's argument z
   // has dz/dsigma = -z sigma / (sigma^2 + 1/12).
-  bool fractions(const Eigen::Isometry3d& T, double sigma, std::vector<double>& ring, std::vector<double>& frame,
-                 std::vector<double>& bg, std::vector<double>& qr, std::vector<double>* grad = nullptr,
+  bool fractions(const Eigen::Isometry3d& T, double sigma, Fractions& fr, std::vector<double>* grad = nullptr,
                  std::vector<Eigen::Vector2d>* plane = nullptr) const {
+    std::vector<double>&ring = fr.ring, &frame = fr.frame, &bg = fr.bg, &qr = fr.qr;
     const Eigen::Matrix3d R = T.linear();
     const Eigen::Matrix3d Hinv = plane_to_pixel(K, T).inverse();
     ring.resize(px.size());
@@ -244,36 +266,62 @@ struct Model {
   }
 
   // The linear levels' basis at pixel k: paper, the ring's ink and the frame's ink (each ink's
-  // contrast against the paper), the background's;
+  // contrast against the paper), the QR symbol's grey, the background's (Model::sectors around the rim);
   // with `shading`, a planar light gradient across the disc, on the paper and on the inks
   // (illumination multiplies: (paper + ink) (1 + g . d) to first order).
-  Basis basis(int k, double ring, double frame, double bg, double qr) const {
-    Basis a = Basis::Zero();
-    a(0) = 1;
-    a(3) = ring;
-    a(4) = frame;
-    a(7) = bg;
-    a(8) = qr;
+  // Stored sparse: the kBg0 pattern levels dense, and at most two background nodes.
+  struct Row {
+    Eigen::Matrix<double, kBg0, 1> d;
+    int s0, s1;     // level indices of the two nodes
+    double b0, b1;  // and their basis values (0 away from the rim)
+    double dot(const Basis& lv) const { return lv.head<kBg0>().dot(d) + lv(s0) * b0 + lv(s1) * b1; }
+  };
+  Row basis(int k, const Fractions& fr) const {
+    const double ring = fr.ring[k], frame = fr.frame[k];
+    Row a;
+    a.d.setZero();
+    a.d(0) = 1;
+    a.d(3) = ring;
+    a.d(4) = frame;
+    a.d(7) = fr.qr[k];
+    const int s0 = sector[k];
+    const double w = sector_w[k];
+    a.s0 = kBg0 + s0;
+    a.s1 = kBg0 + (s0 + 1) % sectors;
+    a.b0 = fr.bg[k] * (1 - w);
+    a.b1 = fr.bg[k] * w;
+    if (a.s1 == a.s0) a.b0 += a.b1, a.b1 = 0;  // (one node)
     if (shading) {
-      a(1) = du[k], a(2) = dv[k];
-      a(5) = (ring + frame) * du[k], a(6) = (ring + frame) * dv[k];
+      a.d(1) = du[k], a.d(2) = dv[k];
+      a.d(5) = (ring + frame) * du[k], a.d(6) = (ring + frame) * dv[k];
     }
     return a;
+  }
+  // A += a a^T (its lower triangle only), b += a y.
+  static void accumulate(const Row& a, double y, Eigen::Matrix<double, kLevels, kLevels>& A, Basis& b) {
+    A.topLeftCorner<kBg0, kBg0>().selfadjointView<Eigen::Lower>().rankUpdate(a.d);
+    b.head<kBg0>() += a.d * y;
+    if (a.b0 == 0 && a.b1 == 0) return;
+    for (const auto& [s, v] : {std::pair{a.s0, a.b0}, std::pair{a.s1, a.b1}}) {
+      if (v == 0) continue;
+      A.row(s).head<kBg0>() += v * a.d.transpose();
+      b(s) += v * y;
+    }
+    A(a.s0, a.s0) += a.b0 * a.b0;
+    A(a.s1, a.s1) += a.b1 * a.b1;
+    if (a.s1 > a.s0) A(a.s1, a.s0) += a.b0 * a.b1;
+    else A(a.s0, a.s1) += a.b0 * a.b1;
   }
 
   // Weighted residuals after the linear levels (basis()).
   bool residuals(const Eigen::Isometry3d& T, double sigma, Eigen::VectorXd& res, Fractions& fr,
                  Basis* levels = nullptr, std::vector<double>* dres_de = nullptr,
                  std::vector<double>* grad = nullptr, std::vector<Eigen::Vector2d>* plane = nullptr) const {
-    if (!fractions(T, sigma, fr.ring, fr.frame, fr.bg, fr.qr, grad, plane)) return false;
+    if (!fractions(T, sigma, fr, grad, plane)) return false;
     const int n = static_cast<int>(px.size());
-    Eigen::Matrix<double, 9, 9> A = Eigen::Matrix<double, 9, 9>::Zero();
+    Eigen::Matrix<double, kLevels, kLevels> A = Eigen::Matrix<double, kLevels, kLevels>::Zero();
     Basis b = Basis::Zero();
-    for (int k = 0; k < n; ++k) {
-      const Basis a = basis(k, fr.ring[k], fr.frame[k], fr.bg[k], fr.qr[k]);
-      A.selfadjointView<Eigen::Lower>().rankUpdate(a);
-      b += a * grey[k];
-    }
+    for (int k = 0; k < n; ++k) accumulate(basis(k, fr), grey[k], A, b);
     A = A.selfadjointView<Eigen::Lower>();
     A.diagonal() += Basis::Constant(1e-9 * n);  // the unused columns' levels come out 0
     const Basis lv = A.ldlt().solve(b);
@@ -281,7 +329,7 @@ struct Model {
     if (levels) *levels = lv;
     if (dres_de) dres_de->resize(n);
     for (int k = 0; k < n; ++k) {
-      double e = lv.dot(basis(k, fr.ring[k], fr.frame[k], fr.bg[k], fr.qr[k])) - grey[k];
+      double e = basis(k, fr).dot(lv) - grey[k];
       const double a = std::abs(e);
       double de = 1.0;
       if (a > huber) {
@@ -324,6 +372,9 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
     u0 = std::min(u0, p.x() / p.z()), u1 = std::max(u1, p.x() / p.z());
     v0 = std::min(v0, p.y() / p.z()), v1 = std::max(v1, p.y() / p.z());
   }
+  // (Padded by the pixels beyond the rim, below.)
+  const double pad = std::ceil(kPhotometricBeyondRimSigmas * std::max(1.0, std::sqrt(sigma_px * sigma_px + 1.0 / 12))) + 1;
+  u0 -= pad, v0 -= pad, u1 += pad, v1 += pad;
   const int iu0 = std::max(0, static_cast<int>(std::floor(u0))), iu1 = std::min(gray.cols - 1, static_cast<int>(std::ceil(u1)));
   const int iv0 = std::max(0, static_cast<int>(std::floor(v0))), iv1 = std::min(gray.rows - 1, static_cast<int>(std::ceil(v1)));
   if (iu0 > iu1 || iv0 > iv1) return out;
@@ -347,6 +398,10 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
   const double Ro = g.s(g.ring_outer_radius), Ri = g.s(g.ring_inner_radius), Rn = g.s(g.notch_outer_radius);
   const double ao = 0.5 * g.side(), ai = ao - g.s(g.frame_stroke);
   const double sn = std::sin(g.notch_half_angle), cn = std::cos(g.notch_half_angle);
+  // And beyond the rim by kPhotometricBeyondRimSigmas footprint sigmas (at least as many pixels):
+  // the surroundings' own pixels fix the background levels (Model), which the rim's blurred tail
+  // alone confounds with the rim's place.
+  const double beyond = kPhotometricBeyondRimSigmas * std::max(1.0, std::sqrt(sigma_px * sigma_px + 1.0 / 12)) * smax;
   struct Candidate {
     Eigen::Vector2i at;
     double edge_px;  // distance to the nearest edge
@@ -358,8 +413,8 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
       if (w.z() == 0) continue;
       const double x = w.x() / w.z(), y = w.y() / w.z();
       const double r = std::sqrt(x * x + y * y), cheb = std::max(std::abs(x), std::abs(y));
-      if (r >= Rp || cheb <= clear) continue;
-      double d = std::min({std::abs(r - Ro), std::abs(r - Ri), Rp - r, std::abs(cheb - ao), std::abs(cheb - ai)});
+      if (r >= Rp + beyond || cheb <= clear) continue;
+      double d = std::min({std::abs(r - Ro), std::abs(r - Ri), std::abs(Rp - r), std::abs(cheb - ao), std::abs(cheb - ai)});
       if (qr_level) d = std::min(d, std::abs(cheb - aq));
       if (x > 0) {
         const double dn = x * sn - std::abs(y) * cn;  // > 0 inside the notch's wedge
@@ -404,10 +459,14 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
 PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                      const std::vector<Eigen::Vector2i>& pixels, double contrast,
                                      const Eigen::Isometry3d& initial, double sigma_px, bool shading,
-                                     bool qr_level, int max_iterations) {
+                                     bool qr_level, int max_iterations, int background_sectors) {
   PhotometricResult out;
   if (pixels.size() < 30 || initial.translation().z() <= 0) return out;
+  if (background_sectors < 1 || background_sectors > kMaxBgSectors) {
+    throw qrl::Error("refine_photometric: background_sectors must be 1.." + std::to_string(kMaxBgSectors));
+  }
   Model m{gray, K, g, pixels};
+  m.sectors = background_sectors;
   m.huber = std::max(2.0, 0.06 * contrast);
   m.grey.reserve(pixels.size());
   for (const auto& p : pixels) m.grey.push_back(gray.at<uint8_t>(p.y(), p.x()));
@@ -419,6 +478,18 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
     for (const auto& p : pixels) {
       m.du.push_back((p.x() - c.x() / c.z()) / radius_px);
       m.dv.push_back((p.y() - c.y() / c.z()) / radius_px);
+    }
+  }
+  {
+    const Eigen::Matrix3d Hinv = plane_to_pixel(K, initial).inverse();
+    m.sector.reserve(pixels.size());
+    m.sector_w.reserve(pixels.size());
+    for (const auto& p : pixels) {
+      const Eigen::Vector3d w = Hinv * Eigen::Vector3d(p.x(), p.y(), 1.0);
+      const double at = (std::atan2(w.y(), w.x()) + M_PI) * (m.sectors / (2 * M_PI));
+      const int s0 = std::clamp(static_cast<int>(at), 0, m.sectors - 1);
+      m.sector.push_back(s0);
+      m.sector_w.push_back(std::clamp(at - s0, 0.0, 1.0));
     }
   }
   Eigen::Isometry3d T = initial;
@@ -439,11 +510,14 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   const auto jacobian = [&]() {
     if (!m.residuals(T, sigma, r, fr, &lv, &dres, &grad, &plane)) return false;
     // d(model)/d(fraction) per pixel: each ink's level (with its shading), the background's.
-    std::vector<double> c_ring(n), c_frame(n);
+    std::vector<double> c_ring(n), c_frame(n), c_bg(n);
     for (int k = 0; k < n; ++k) {
       const double light = shading ? lv(5) * m.du[k] + lv(6) * m.dv[k] : 0.0;
       c_ring[k] = lv(3) + light;
       c_frame[k] = lv(4) + light;
+      const int s0 = m.sector[k];
+      const double w = m.sector_w[k];
+      c_bg[k] = lv(kBg0 + s0) * (1 - w) + lv(kBg0 + (s0 + 1) % m.sectors) * w;
     }
     for (int j = 0; j < 6; ++j) {
       pose::Vector6d d = pose::Vector6d::Zero();
@@ -455,23 +529,37 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
         const double dx = (w.x() / w.z() - plane[k].x()) / h, dy = (w.y() / w.z() - plane[k].y()) / h;
         const double* gk = grad.data() + kGrad * k;
         J(k, j) = c_ring[k] * (gk[0] * dx + gk[1] * dy) + c_frame[k] * (gk[2] * dx + gk[3] * dy) +
-                  lv(7) * (gk[4] * dx + gk[5] * dy) + lv(8) * (gk[9] * dx + gk[10] * dy);
+                  c_bg[k] * (gk[4] * dx + gk[5] * dy) + lv(7) * (gk[9] * dx + gk[10] * dy);
       }
     }
     for (int k = 0; k < n; ++k) {
       const double* gk = grad.data() + kGrad * k;
-      J(k, 6) = c_ring[k] * gk[6] + c_frame[k] * gk[7] + lv(7) * gk[8] + lv(8) * gk[11];
+      J(k, 6) = c_ring[k] * gk[6] + c_frame[k] * gk[7] + c_bg[k] * gk[8] + lv(7) * gk[11];
     }
     // The levels follow the pose and the blur (variable projection): to first order the columns
     // lose their part that the levels' basis can absorb (Kaufman's approximation; without it the
     // columns were 10-50% off the finite differences of the projected residuals, with it 0.1-1%).
     // The levels are a plain least-squares fit, so the projection is unweighted, then the Huber
     // weights' derivatives apply.
-    Eigen::MatrixXd B(n, 9);
-    for (int k = 0; k < n; ++k) B.row(k) = m.basis(k, fr.ring[k], fr.frame[k], fr.bg[k], fr.qr[k]).transpose();
-    Eigen::Matrix<double, 9, 9> BtB = B.transpose() * B;
+    // (B sparse: Model::Row.)
+    Eigen::Matrix<double, kLevels, kLevels> BtB = Eigen::Matrix<double, kLevels, kLevels>::Zero();
+    Basis unused = Basis::Zero();
+    Eigen::Matrix<double, kLevels, 7> BtJ = Eigen::Matrix<double, kLevels, 7>::Zero();
+    std::vector<Model::Row> rows(n);
+    for (int k = 0; k < n; ++k) {
+      rows[k] = m.basis(k, fr);
+      Model::accumulate(rows[k], 0.0, BtB, unused);
+      BtJ.topRows<kBg0>() += rows[k].d * J.row(k);
+      if (rows[k].b0 != 0) BtJ.row(rows[k].s0) += rows[k].b0 * J.row(k);
+      if (rows[k].b1 != 0) BtJ.row(rows[k].s1) += rows[k].b1 * J.row(k);
+    }
+    BtB = BtB.selfadjointView<Eigen::Lower>();
     BtB.diagonal() += Basis::Constant(1e-9 * n);
-    J -= B * BtB.ldlt().solve(B.transpose() * J);
+    const Eigen::Matrix<double, kLevels, 7> X = BtB.ldlt().solve(BtJ);
+    for (int k = 0; k < n; ++k) {
+      const Model::Row& a = rows[k];
+      J.row(k) -= a.d.transpose() * X.topRows<kBg0>() + a.b0 * X.row(a.s0) + a.b1 * X.row(a.s1);
+    }
     for (int k = 0; k < n; ++k) J.row(k) *= dres[k];
     return true;
   };

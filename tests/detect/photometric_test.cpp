@@ -9,6 +9,7 @@
 #include <utility>
 
 #include "../../src/detect/internal.hpp"
+#include "qrlandmark/common.hpp"
 #include "qrlandmark/imaging.hpp"
 #include "qrlandmark/pose.hpp"
 #include "median.hpp"
@@ -132,7 +133,50 @@ TEST(Photometric, FarCodeAsOneGreyAddsTheFrameToTheFit) {
   EXPECT_LT(*std::max_element(err_with.begin(), err_with.end()), 0.5);
 }
 
-// The pixel set: a far disc's every pixel (outside the QR symbol) when they are fewer than the cap;
+// Over clutter the rim meets dark shapes on one side and light ones on the other: with one level
+// for all the surroundings, the model's blurred rim is wrong on both sides, and the pose tilts to
+// explain it, by up to degrees. With the surroundings as 8 levels around the rim (the detector's
+// choice), and their pixels beyond the rim in the fit, it does not. 16 views at 5-7 m, yaw 30-45
+// deg, 1 px of blur, the background dark (40) left of the disc's centre and light (200) right of it.
+// Measured: rotation error worst 0.41 deg with 8 levels, 2.82 deg with one (views at 7 m, 0.7-2.8
+// deg in 4 of 16 with one level). The medians are alike (0.21 and 0.18 deg): the noise's share at
+// this range is of that size.
+TEST(Photometric, BackgroundLevelsAroundTheRimFollowDarkAndLightSurroundings) {
+  View v;
+  std::vector<double> err8, err1;
+  int k = 0;
+  for (double dist : {5.0, 7.0})
+    for (double yaw : {30.0, 45.0})
+      for (double roll : {15.0, 105.0, 195.0, 285.0}) {
+        imaging::RenderOptions opt;
+        opt.defocus_sigma_px = 1.0;
+        opt.noise_sigma = 2;
+        opt.seed = static_cast<std::uint64_t>(++k);
+        opt.background = imaging::Background::Image;
+        opt.background_image = cv::Mat(v.cam.height, v.cam.width, CV_8UC1, cv::Scalar(200));
+        opt.background_image.colRange(0, v.cam.width / 2).setTo(40);
+        const imaging::Rendered r = v.render(dist, yaw, roll, opt);
+        const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
+        const Eigen::Isometry3d start = nudged(truth);
+        // (Ring radius 17-24 px: the code as one grey, as the detector fits it there.)
+        const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 1.0, kMaxPixels, true);
+        for (int sectors : {8, 1}) {
+          const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 1.0, false, true, 6, sectors);
+          ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll << ", " << sectors << " levels";
+          (sectors == 8 ? err8 : err1).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
+        }
+      }
+  const double max8 = *std::max_element(err8.begin(), err8.end()), max1 = *std::max_element(err1.begin(), err1.end());
+  std::printf("dark and light surroundings: rotation median %.3f / worst %.3f deg with 8 levels, %.3f / %.3f deg with one\n",
+              test::median_of(err8), max8, test::median_of(err1), max1);
+  EXPECT_LT(max8, 0.5 * max1);
+  EXPECT_LT(max8, 0.6);
+  EXPECT_THROW(refine_photometric(v.render(5.0, 30, 15, {}).image, v.cam.K, v.g, std::vector<Eigen::Vector2i>(100, Eigen::Vector2i(320, 240)), 190,
+                                  v.render(5.0, 30, 15, {}).truth[0].cam_T_landmark, 1.0, false, true, 6, 9),
+               qrl::Error);
+}
+
+// The pixel set: a far disc's every pixel (outside the QR symbol, and a rim beyond it) when they are fewer than the cap;
 // a near disc's capped set, all of them next to the pattern's edges, the same on every call.
 TEST(Photometric, PixelsAreTheWholeFarDiscOrTheEdgesOfANearOne) {
   View v;
@@ -145,7 +189,10 @@ TEST(Photometric, PixelsAreTheWholeFarDiscOrTheEdgesOfANearOne) {
     for (const auto& p : px) {
       const Eigen::Vector3d w = Hinv * Eigen::Vector3d(p.x(), p.y(), 1.0);
       const double x = w.x() / w.z(), y = w.y() / w.z();
-      if (std::hypot(x, y) >= v.g.extent_radius() || std::max(std::abs(x), std::abs(y)) <= 0.5 * v.g.qr_side) return false;
+      // Out to kPhotometricBeyondRimSigmas footprint sigmas beyond the rim: 2.1 px with 1 px of blur
+      // (here 3 px in the plane, the coarsest footprint over a disc at 30 deg of yaw).
+      const double beyond = 3.0 * T.translation().norm() / v.cam.fx();
+      if (std::hypot(x, y) >= v.g.extent_radius() + beyond || std::max(std::abs(x), std::abs(y)) <= 0.5 * v.g.qr_side) return false;
     }
     return true;
   };
@@ -156,6 +203,10 @@ TEST(Photometric, PixelsAreTheWholeFarDiscOrTheEdgesOfANearOne) {
     EXPECT_GT(px.size(), 300u);
     EXPECT_LT(px.size(), static_cast<std::size_t>(kMaxPixels));
     EXPECT_TRUE(inside_disc_outside_code(px, T));
+    // Some of them beyond the rim: the surroundings' own pixels.
+    EXPECT_GT(std::count_if(px.begin(), px.end(), [&](const Eigen::Vector2i& p) {
+                return (p.cast<double>() - r.truth[0].ring_center_px).norm() > 1.02 * v.cam.fx() * v.g.extent_radius() / T.translation().norm();
+              }), 30);
     // All of them: with a cap of 10 times more, the same set.
     EXPECT_EQ(photometric_pixels(r.image, v.cam.K, v.g, T, 1.0, 10 * kMaxPixels), px);
   }
