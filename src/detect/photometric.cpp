@@ -545,19 +545,20 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
     Eigen::Matrix<double, kLevels, kLevels> BtB = Eigen::Matrix<double, kLevels, kLevels>::Zero();
     Basis unused = Basis::Zero();
     Eigen::Matrix<double, kLevels, 7> BtJ = Eigen::Matrix<double, kLevels, 7>::Zero();
-    std::vector<Model::Row> rows(n);
+    // (Each row made twice rather than stored: a buffer of them, ~0.5 MB at 4800 pixels, is a fresh
+    // mmap and its page faults on every call, 2-3 ms a frame under glibc's default thresholds.)
     for (int k = 0; k < n; ++k) {
-      rows[k] = m.basis(k, fr);
-      Model::accumulate(rows[k], 0.0, BtB, unused);
-      BtJ.topRows<kBg0>() += rows[k].d * J.row(k);
-      if (rows[k].b0 != 0) BtJ.row(rows[k].s0) += rows[k].b0 * J.row(k);
-      if (rows[k].b1 != 0) BtJ.row(rows[k].s1) += rows[k].b1 * J.row(k);
+      const Model::Row a = m.basis(k, fr);
+      Model::accumulate(a, 0.0, BtB, unused);
+      BtJ.topRows<kBg0>() += a.d * J.row(k);
+      if (a.b0 != 0) BtJ.row(a.s0) += a.b0 * J.row(k);
+      if (a.b1 != 0) BtJ.row(a.s1) += a.b1 * J.row(k);
     }
     BtB = BtB.selfadjointView<Eigen::Lower>();
     BtB.diagonal() += Basis::Constant(1e-9 * n);
     const Eigen::Matrix<double, kLevels, 7> X = BtB.ldlt().solve(BtJ);
     for (int k = 0; k < n; ++k) {
-      const Model::Row& a = rows[k];
+      const Model::Row a = m.basis(k, fr);
       J.row(k) -= a.d.transpose() * X.topRows<kBg0>() + a.b0 * X.row(a.s0) + a.b1 * X.row(a.s1);
     }
     for (int k = 0; k < n; ++k) J.row(k) *= dres[k];
