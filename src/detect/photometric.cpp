@@ -146,6 +146,12 @@ struct Model {
   int sectors = kMaxBgSectors;
   std::vector<int> sector{};
   std::vector<double> sector_w{};
+  // Pixel k's two background nodes, as level indices, and the weight of the second.
+  struct Nodes {
+    int i0, i1;
+    double w;
+  };
+  Nodes nodes(int k) const { return {kBg0 + sector[k], kBg0 + (sector[k] + 1) % sectors, sector_w[k]}; }
 
   // The ring's ink, the frame's ink and the background fractions of every pixel under (T, sigma);
   // false if a pixel's ray misses the plane or meets it behind the camera.
@@ -284,12 +290,11 @@ struct Model {
     a.d(3) = ring;
     a.d(4) = frame;
     a.d(7) = fr.qr[k];
-    const int s0 = sector[k];
-    const double w = sector_w[k];
-    a.s0 = kBg0 + s0;
-    a.s1 = kBg0 + (s0 + 1) % sectors;
-    a.b0 = fr.bg[k] * (1 - w);
-    a.b1 = fr.bg[k] * w;
+    const Nodes n = nodes(k);
+    a.s0 = n.i0;
+    a.s1 = n.i1;
+    a.b0 = fr.bg[k] * (1 - n.w);
+    a.b1 = fr.bg[k] * n.w;
     if (a.s1 == a.s0) a.b0 += a.b1, a.b1 = 0;  // (one node)
     if (shading) {
       a.d(1) = du[k], a.d(2) = dv[k];
@@ -297,15 +302,15 @@ struct Model {
     }
     return a;
   }
-  // A += a a^T (its lower triangle only), b += a y.
-  static void accumulate(const Row& a, double y, Eigen::Matrix<double, kLevels, kLevels>& A, Basis& b) {
+  // A += a a^T (its lower triangle only), and with `b`, *b += a y.
+  static void accumulate(const Row& a, double y, Eigen::Matrix<double, kLevels, kLevels>& A, Basis* b) {
     A.topLeftCorner<kBg0, kBg0>().selfadjointView<Eigen::Lower>().rankUpdate(a.d);
-    b.head<kBg0>() += a.d * y;
+    if (b) b->head<kBg0>() += a.d * y;
     if (a.b0 == 0 && a.b1 == 0) return;
     for (const auto& [s, v] : {std::pair{a.s0, a.b0}, std::pair{a.s1, a.b1}}) {
       if (v == 0) continue;
       A.row(s).head<kBg0>() += v * a.d.transpose();
-      b(s) += v * y;
+      if (b) (*b)(s) += v * y;
     }
     A(a.s0, a.s0) += a.b0 * a.b0;
     A(a.s1, a.s1) += a.b1 * a.b1;
@@ -321,7 +326,7 @@ struct Model {
     const int n = static_cast<int>(px.size());
     Eigen::Matrix<double, kLevels, kLevels> A = Eigen::Matrix<double, kLevels, kLevels>::Zero();
     Basis b = Basis::Zero();
-    for (int k = 0; k < n; ++k) accumulate(basis(k, fr), grey[k], A, b);
+    for (int k = 0; k < n; ++k) accumulate(basis(k, fr), grey[k], A, &b);
     A = A.selfadjointView<Eigen::Lower>();
     A.diagonal() += Basis::Constant(1e-9 * n);  // the unused columns' levels come out 0
     const Basis lv = A.ldlt().solve(b);
@@ -372,8 +377,9 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
     u0 = std::min(u0, p.x() / p.z()), u1 = std::max(u1, p.x() / p.z());
     v0 = std::min(v0, p.y() / p.z()), v1 = std::max(v1, p.y() / p.z());
   }
-  // (Padded by the pixels beyond the rim, below.)
-  const double pad = std::ceil(kPhotometricBeyondRimSigmas * std::max(1.0, std::sqrt(sigma_px * sigma_px + 1.0 / 12))) + 1;
+  // (Padded by the pixels beyond the rim, below: kPhotometricBeyondRimSigmas footprints, at least 1 px each.)
+  const double footprint_px = std::max(1.0, std::sqrt(sigma_px * sigma_px + 1.0 / 12));
+  const double pad = std::ceil(kPhotometricBeyondRimSigmas * footprint_px) + 1;
   u0 -= pad, v0 -= pad, u1 += pad, v1 += pad;
   const int iu0 = std::max(0, static_cast<int>(std::floor(u0))), iu1 = std::min(gray.cols - 1, static_cast<int>(std::ceil(u1)));
   const int iv0 = std::max(0, static_cast<int>(std::floor(v0))), iv1 = std::min(gray.rows - 1, static_cast<int>(std::ceil(v1)));
@@ -401,7 +407,7 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
   // And beyond the rim by kPhotometricBeyondRimSigmas footprint sigmas (at least as many pixels):
   // the surroundings' own pixels fix the background levels (Model), which the rim's blurred tail
   // alone confounds with the rim's place.
-  const double beyond = kPhotometricBeyondRimSigmas * std::max(1.0, std::sqrt(sigma_px * sigma_px + 1.0 / 12)) * smax;
+  const double beyond = kPhotometricBeyondRimSigmas * footprint_px * smax;
   struct Candidate {
     Eigen::Vector2i at;
     double edge_px;  // distance to the nearest edge
@@ -515,9 +521,8 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
       const double light = shading ? lv(5) * m.du[k] + lv(6) * m.dv[k] : 0.0;
       c_ring[k] = lv(3) + light;
       c_frame[k] = lv(4) + light;
-      const int s0 = m.sector[k];
-      const double w = m.sector_w[k];
-      c_bg[k] = lv(kBg0 + s0) * (1 - w) + lv(kBg0 + (s0 + 1) % m.sectors) * w;
+      const Model::Nodes nd = m.nodes(k);
+      c_bg[k] = lv(nd.i0) * (1 - nd.w) + lv(nd.i1) * nd.w;
     }
     for (int j = 0; j < 6; ++j) {
       pose::Vector6d d = pose::Vector6d::Zero();
@@ -543,13 +548,12 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
     // weights' derivatives apply.
     // (B sparse: Model::Row.)
     Eigen::Matrix<double, kLevels, kLevels> BtB = Eigen::Matrix<double, kLevels, kLevels>::Zero();
-    Basis unused = Basis::Zero();
     Eigen::Matrix<double, kLevels, 7> BtJ = Eigen::Matrix<double, kLevels, 7>::Zero();
     // (Each row made twice rather than stored: a buffer of them, ~0.5 MB at 4800 pixels, is a fresh
     // mmap and its page faults on every call, 2-3 ms a frame under glibc's default thresholds.)
     for (int k = 0; k < n; ++k) {
       const Model::Row a = m.basis(k, fr);
-      Model::accumulate(a, 0.0, BtB, unused);
+      Model::accumulate(a, 0.0, BtB, nullptr);
       BtJ.topRows<kBg0>() += a.d * J.row(k);
       if (a.b0 != 0) BtJ.row(a.s0) += a.b0 * J.row(k);
       if (a.b1 != 0) BtJ.row(a.s1) += a.b1 * J.row(k);

@@ -171,8 +171,9 @@ TEST(Photometric, BackgroundLevelsAroundTheRimFollowDarkAndLightSurroundings) {
               test::median_of(err8), max8, test::median_of(err1), max1);
   EXPECT_LT(max8, 0.5 * max1);
   EXPECT_LT(max8, 0.6);
-  EXPECT_THROW(refine_photometric(v.render(5.0, 30, 15, {}).image, v.cam.K, v.g, std::vector<Eigen::Vector2i>(100, Eigen::Vector2i(320, 240)), 190,
-                                  v.render(5.0, 30, 15, {}).truth[0].cam_T_landmark, 1.0, false, true, 6, 9),
+  const imaging::Rendered any = v.render(5.0, 30, 15, {});
+  EXPECT_THROW(refine_photometric(any.image, v.cam.K, v.g, std::vector<Eigen::Vector2i>(100, Eigen::Vector2i(320, 240)), 190,
+                                  any.truth[0].cam_T_landmark, 1.0, false, true, 6, 9),
                qrl::Error);
 }
 
@@ -186,12 +187,12 @@ TEST(Photometric, PixelsAreTheWholeFarDiscOrTheEdgesOfANearOne) {
     Eigen::Matrix3d H;
     H << T.linear().col(0), T.linear().col(1), T.translation();
     const Eigen::Matrix3d Hinv = (v.cam.K * H).inverse();
+    // Out to kPhotometricBeyondRimSigmas footprint sigmas beyond the rim: 2.1 px with 1 px of blur
+    // (here 3 px in the plane, the coarsest footprint over a disc at 30 deg of yaw).
+    const double beyond = 3.0 * T.translation().norm() / v.cam.fx();
     for (const auto& p : px) {
       const Eigen::Vector3d w = Hinv * Eigen::Vector3d(p.x(), p.y(), 1.0);
       const double x = w.x() / w.z(), y = w.y() / w.z();
-      // Out to kPhotometricBeyondRimSigmas footprint sigmas beyond the rim: 2.1 px with 1 px of blur
-      // (here 3 px in the plane, the coarsest footprint over a disc at 30 deg of yaw).
-      const double beyond = 3.0 * T.translation().norm() / v.cam.fx();
       if (std::hypot(x, y) >= v.g.extent_radius() + beyond || std::max(std::abs(x), std::abs(y)) <= 0.5 * v.g.qr_side) return false;
     }
     return true;
