@@ -19,6 +19,12 @@ namespace {
 
 constexpr double kLevelMinRadius = 7.0;   // px at a pyramid level
 constexpr double kLevelMaxRadius = 56.0;
+// A hole's coarse candidate of outer radius [min, max) px whose outer edge is not found is tried
+// again at these fractions of its size (see the refinement loop; rings of 10-24 px, 5-12 m away
+// with the paper's camera, merged with clutter).
+constexpr double kRetryMinRadius = 11.0;
+constexpr double kRetryMaxRadius = 40.0;
+constexpr double kRetryScales[] = {0.85, 0.72, 0.6};
 
 // From pyramid level coordinates to full resolution: cv::pyrDown's pixel i is the Gaussian centred on
 // the finer level's pixel 2i, so a level's coordinates scale by 2^L about pixel 0 (not about the
@@ -169,6 +175,8 @@ void points_on_hull(const std::vector<cv::Point>& c, const std::vector<int>& hul
 struct Coarse {
   Ellipse e;
   int level;
+  bool hole = false;   // from a hole's contour (scaled by the standard's ratio)
+  bool retry = false;  // a smaller retry of a candidate whose outer edge failed
 };
 
 }  // namespace
@@ -276,7 +284,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
           (options.max_ring_radius_px > 0 && full.semi_major > 1.15 * options.max_ring_radius_px)) {
         continue;
       }
-      coarse.push_back({full, L});
+      coarse.push_back({full, L, hole});
     }
     if (top) break;
     cv::Mat next;
@@ -302,7 +310,8 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     const double inner0 = percentile(vals, 0.5), inner_high0 = percentile(vals, 0.85);
     return inner0 - ring0 >= share * std::max(20.0, inner_high0 - ring0);
   };
-  for (const Coarse& cc : coarse) {
+  for (size_t ci = 0; ci < coarse.size(); ++ci) {
+    const Coarse cc = coarse[ci];
     const Ellipse& e0 = cc.e;
     if (std::any_of(out.begin(), out.end(),
                     [&](const RingCandidate& u) { return ellipse_distance(u.outer, e0.center) < 0; })) {
@@ -326,6 +335,21 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     std::vector<Eigen::Vector2d> pts =
         edge_points(gray, e0, true, search, 4.0, n_all - static_cast<int>(std::ceil(0.75 * n_all)), &n_samples);
     if (n_samples < kMinInView * n_all || pts.size() < 0.75 * n_samples) {
+      // Far away over clutter the ring's 8.5 mm white margin is under a pixel and the threshold
+      // often joins the ring to the frame's corners and to dark clutter around it. Its contours are
+      // then no longer the ring's edges, and a hole's coarse ellipse, scaled by the standard's
+      // ratio, can be too large for the outer edge's search window: try it again at smaller sizes
+      // about the same centre, next (before any smaller candidate).
+      if (!cc.retry && cc.hole && r >= kRetryMinRadius && r < kRetryMaxRadius) {
+        for (double s : kRetryScales) {
+          Coarse smaller = cc;
+          smaller.retry = true;
+          smaller.e.semi_major *= s;
+          smaller.e.semi_minor *= s;
+          coarse.insert(coarse.begin() + static_cast<std::ptrdiff_t>(++ci), smaller);
+        }
+        ci -= std::size(kRetryScales);
+      }
       reject(e0.center, "rings: too few outer edge points (" + std::to_string(pts.size()) + " of " +
                             std::to_string(n_samples) + " in view, " + std::to_string(n_all) +
                             " in all, about a coarse ellipse of radius " +

@@ -146,6 +146,43 @@ TEST(Detect, FarAwayOnlyRings) {
   EXPECT_NEAR(d.landmarks[0].range_m, 15.0, 1.5);
 }
 
+// 6-7 m away over clutter, with 1 px of blur and noise 4 (the sweep's weakest series), the ring's
+// 8.5 mm white margin is under a pixel and the ring merges with the frame and with dark clutter: a
+// hole's coarse ellipse near the ring is then too large for the outer edge's search. Such candidates
+// are tried again at smaller sizes about their centre (docs/detect.md). Measured on these 80 views:
+// 67 found, 56 without the retries.
+TEST(Detect, FarRingsMergedWithClutterAreFoundAtTheirOwnSize) {
+  const auto cam = qrl::camera::paper_camera();
+  const qrl::marker::Pattern pattern{kObject};
+  int found = 0, views = 0;
+  for (double yaw : {0.0, 30.0}) {
+    for (double dist : {6.0, 7.0}) {
+      for (int i = 0; i < 20; ++i) {
+        qrl::imaging::RenderOptions opt;
+        opt.background = qrl::imaging::Background::Clutter;
+        opt.clutter_seed = 1000 + i;
+        opt.seed = 77 + i;
+        opt.defocus_sigma_px = 1;
+        opt.noise_sigma = 4;
+        const Eigen::Vector2d offset((i * 37) % 200 - 100, (i * 53) % 160 - 80);
+        const auto pose = qrl::imaging::view_pose(dist, qrl::deg2rad(yaw), qrl::deg2rad(i % 7 - 3),
+                                                  qrl::deg2rad(i % 11 - 5), offset, &cam);
+        const auto r = qrl::imaging::render(cam, qrl::imaging::SceneLandmark{&pattern, pose}, opt);
+        const auto d = qrl::detect::detect(r.image, cam);
+        ++views;
+        for (const auto& l : d.landmarks) {
+          EXPECT_LT((l.ring_center_px - r.truth[0].ring_center_px).norm(), 3.0)
+              << dist << " m, yaw " << yaw << ", view " << i << ": a detection away from the landmark";
+        }
+        found += std::any_of(d.landmarks.begin(), d.landmarks.end(), [&](const auto& l) {
+          return (l.ring_center_px - r.truth[0].ring_center_px).norm() < 3.0;
+        });
+      }
+    }
+  }
+  EXPECT_GE(found, 64) << found << " of " << views << " found";
+}
+
 // 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
 // foreshortened sides): the edge just behind each truncates its edge's derivative peak, whose
 // centroid then pulls the frame's sides outward and the ring's outer edge inward by 0.1-0.5 px, and
