@@ -19,6 +19,8 @@ namespace {
 
 constexpr double kLevelMinRadius = 7.0;   // px at a pyramid level
 constexpr double kLevelMaxRadius = 56.0;
+// Level 0's second threshold: a block for outer radii up to this (px).
+constexpr double kSmallRingRadius = 16.0;
 // A hole's coarse candidate of outer radius [min, max) px whose outer edge is not found is tried
 // again at these fractions of its size (see the refinement loop; rings of 10-24 px, 5-12 m away
 // with the paper's camera, merged with clutter).
@@ -82,14 +84,16 @@ std::vector<Eigen::Vector2d> edge_points(const cv::Mat& gray, const Ellipse& gue
 }
 
 // Mean grey level over an elliptical band [r0, r1] (fractions of the ellipse) sampled on rays.
+// `coarse`: rays and samples twice as far apart (and half as many at most), for the loose first test.
 void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c, double r0, double r1,
-                std::vector<double>& values) {
+                std::vector<double>& values, bool coarse = false) {
   values.clear();
   const double r = 0.5 * (e.semi_major + e.semi_minor);
   // Rays about 1 px apart along the ellipse and samples about 0.7 px apart along each ray, capped: the
   // medians taken from these are settled long before a large ring's hundreds of rays x dozens of samples.
-  const int n = std::clamp(static_cast<int>(2 * M_PI * r / 1.0), 32, 180);
-  const int m = std::clamp(static_cast<int>((r1 - r0) * r / 0.7), 2, 8);
+  const int k = coarse ? 2 : 1;
+  const int n = std::clamp(static_cast<int>(2 * M_PI * r / k), 32 / k, 180 / k);
+  const int m = std::clamp(static_cast<int>((r1 - r0) * r / (0.7 * k)), 2, 8 / k);
   EllipseWalk walk(e, n);
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector2d p = walk.next();
@@ -108,7 +112,9 @@ void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c,
   }
 }
 
-double percentile(std::vector<double> v, double q) {
+// The q-quantile of v (nearest rank below), reordering v in place (every caller passes scratch
+// values it refills before the next call; a copy per call was 6% of a landmark-free frame).
+double percentile(std::vector<double>& v, double q) {
   if (v.empty()) return 0;
   size_t k = static_cast<size_t>(std::clamp(q, 0.0, 1.0) * (v.size() - 1));
   std::nth_element(v.begin(), v.begin() + k, v.end());
@@ -223,68 +229,93 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       cv::GaussianBlur(gray, smoothed, cv::Size(3, 3), 0.8);
       level = smoothed;
     }
-    cv::Mat bin;
-    const int block = 2 * static_cast<int>(std::ceil(rmax)) + 1;
-    cv::adaptiveThreshold(level, bin, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV,
-                          std::min(block, 2 * (std::min(level.cols, level.rows) / 2) - 1), 8);
-    // Outer contours of dark components, and their holes: the ring's hole (its inner edge) stays a
-    // clean ellipse when the ring touches dark surroundings, where its outer contour does not.
-    std::vector<std::vector<cv::Point>> contours;
-    std::vector<cv::Vec4i> hierarchy;
-    cv::findContours(bin, contours, hierarchy, cv::RETR_CCOMP, cv::CHAIN_APPROX_NONE);
-    std::vector<cv::Point> hull, outer_pts;
-    std::vector<int> hull_idx;
-    for (size_t ci = 0; ci < contours.size(); ++ci) {
-      const auto& c = contours[ci];
-      if (c.size() < 8) continue;
-      const bool hole = hierarchy[ci][3] >= 0;
-      const double size_scale = hole ? ratio : 1.0;  // a hole's radius is the ring's inner radius
-      const double rmin_c = rmin * size_scale, rmax_c = rmax * size_scale;
-      // The bounding box bounds the hull's area from above and the fitted ellipse's semi-major axis
-      // from below (the hull's vertices are contour points on the fitted outline): most contours
-      // (noise, text, clutter) are dropped here, before the hull.
-      const cv::Rect box_c = cv::boundingRect(c);
-      if (static_cast<double>(box_c.width) * box_c.height < M_PI * rmin_c * rmin_c * 0.6) continue;
-      if (0.5 * std::max(box_c.width, box_c.height) > 1.3 * rmax_c * 1.15 + 2) continue;
-      // The convex hull, not the contour: the blurred notch can open the ring into a C, whose
-      // contour runs along both edges; its hull is still the outer ellipse.
-      cv::convexHull(c, hull_idx, false, false);
-      hull.clear();
-      for (int k : hull_idx) hull.push_back(c[k]);
-      const double area = cv::contourArea(hull);
-      if (area < M_PI * rmin_c * rmin_c * 0.6 || area > M_PI * rmax_c * rmax_c * 1.3) continue;
-      points_on_hull(c, hull_idx, 0.51, outer_pts);
-      if (outer_pts.size() < 8) continue;
-      // The coarse ellipse from the hull's moments (a filled ellipse's second moments are a^2/4 and
-      // b^2/4 along its axes): O(hull size), where a least-squares fit to the contour points costs an
-      // SVD per contour. The refinement below re-measures every edge on the full-resolution image.
-      const cv::Moments mo = cv::moments(hull);
-      if (!(mo.m00 > 0)) continue;
-      const double cxx = mo.mu20 / mo.m00, cyy = mo.mu02 / mo.m00, cxy = mo.mu11 / mo.m00;
-      const double half_tr = 0.5 * (cxx + cyy), disc = std::sqrt(0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy);
-      const double a = 2 * std::sqrt(half_tr + disc);
-      const double b = 2 * std::sqrt(std::max(0.0, half_tr - disc));
-      if (!(b > 0) || a < rmin_c || a > rmax_c * 1.15) continue;
-      if (b / a < 0.2) continue;  // beyond ~78 deg of tilt
-      Ellipse e;
-      e.center = Eigen::Vector2d(mo.m10 / mo.m00, mo.m01 / mo.m00);
-      e.semi_major = a;
-      e.semi_minor = b;
-      e.angle = 0.5 * std::atan2(2 * cxy, cxx - cyy);
-      double ss = 0;
-      for (const auto& p : outer_pts) ss += std::pow(ellipse_distance(e, Eigen::Vector2d(p.x, p.y)), 2);
-      if (std::sqrt(ss / outer_pts.size()) > 0.6 + 0.06 * a) continue;
-      if (hole) {
-        e.semi_major /= ratio;
-        e.semi_minor /= ratio;
+    // Level 0 is thresholded twice: with the level's block, and with a block sized for the small
+    // rings only (under kSmallRingRadius px), which only level 0 sees. Far away (5-12 m) the large
+    // block's mean takes in clutter 50 px away and calls a grey surround dark, and the small
+    // block's mean, dominated by the ring's own neighbourhood, joins the ring to other clutter:
+    // each finds rings the other misses (docs/detect.md).
+    const bool small_pass = L == 0 && rmax > kSmallRingRadius && !skipped(0, rmin, kSmallRingRadius);
+    const size_t first_pass_begin = coarse.size();
+    size_t first_pass_end = coarse.size();
+    for (int pass = 0; pass < (small_pass ? 2 : 1); ++pass) {
+      if (pass == 1) first_pass_end = coarse.size();
+      const double rmax_pass = pass == 0 ? rmax : kSmallRingRadius;
+      cv::Mat bin;
+      const int block = 2 * static_cast<int>(std::ceil(rmax_pass)) + 1;
+      cv::adaptiveThreshold(level, bin, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV,
+                            std::min(block, 2 * (std::min(level.cols, level.rows) / 2) - 1), 8);
+      // Outer contours of dark components, and their holes: the ring's hole (its inner edge) stays a
+      // clean ellipse when the ring touches dark surroundings, where its outer contour does not.
+      std::vector<std::vector<cv::Point>> contours;
+      std::vector<cv::Vec4i> hierarchy;
+      cv::findContours(bin, contours, hierarchy, cv::RETR_CCOMP, cv::CHAIN_APPROX_NONE);
+      std::vector<cv::Point> hull, outer_pts;
+      std::vector<int> hull_idx;
+      for (size_t ci = 0; ci < contours.size(); ++ci) {
+        const auto& c = contours[ci];
+        if (c.size() < 8) continue;
+        const bool hole = hierarchy[ci][3] >= 0;
+        const double size_scale = hole ? ratio : 1.0;  // a hole's radius is the ring's inner radius
+        const double rmin_c = rmin * size_scale, rmax_c = rmax_pass * size_scale;
+        // The bounding box bounds the hull's area from above and the fitted ellipse's semi-major axis
+        // from below (the hull's vertices are contour points on the fitted outline): most contours
+        // (noise, text, clutter) are dropped here, before the hull.
+        const cv::Rect box_c = cv::boundingRect(c);
+        if (static_cast<double>(box_c.width) * box_c.height < M_PI * rmin_c * rmin_c * 0.6) continue;
+        if (0.5 * std::max(box_c.width, box_c.height) > 1.3 * rmax_c * 1.15 + 2) continue;
+        // The convex hull, not the contour: the blurred notch can open the ring into a C, whose
+        // contour runs along both edges; its hull is still the outer ellipse.
+        cv::convexHull(c, hull_idx, false, false);
+        hull.clear();
+        for (int k : hull_idx) hull.push_back(c[k]);
+        const double area = cv::contourArea(hull);
+        if (area < M_PI * rmin_c * rmin_c * 0.6 || area > M_PI * rmax_c * rmax_c * 1.3) continue;
+        points_on_hull(c, hull_idx, 0.51, outer_pts);
+        if (outer_pts.size() < 8) continue;
+        // The coarse ellipse from the hull's moments (a filled ellipse's second moments are a^2/4 and
+        // b^2/4 along its axes): O(hull size), where a least-squares fit to the contour points costs an
+        // SVD per contour. The refinement below re-measures every edge on the full-resolution image.
+        const cv::Moments mo = cv::moments(hull);
+        if (!(mo.m00 > 0)) continue;
+        const double cxx = mo.mu20 / mo.m00, cyy = mo.mu02 / mo.m00, cxy = mo.mu11 / mo.m00;
+        const double half_tr = 0.5 * (cxx + cyy);
+        const double disc = std::sqrt(0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy);
+        const double a = 2 * std::sqrt(half_tr + disc);
+        const double b = 2 * std::sqrt(std::max(0.0, half_tr - disc));
+        if (!(b > 0) || a < rmin_c || a > rmax_c * 1.15) continue;
+        if (b / a < 0.2) continue;  // beyond ~78 deg of tilt
+        Ellipse e;
+        e.center = Eigen::Vector2d(mo.m10 / mo.m00, mo.m01 / mo.m00);
+        e.semi_major = a;
+        e.semi_minor = b;
+        e.angle = 0.5 * std::atan2(2 * cxy, cxx - cyy);
+        double ss = 0;
+        for (const auto& p : outer_pts) ss += std::pow(ellipse_distance(e, Eigen::Vector2d(p.x, p.y)), 2);
+        if (std::sqrt(ss / outer_pts.size()) > 0.6 + 0.06 * a) continue;
+        if (hole) {
+          e.semi_major /= ratio;
+          e.semi_minor /= ratio;
+        }
+        // The searched size range, at full resolution (coarse ellipses are within ~15%).
+        const Ellipse full = scale_ellipse(e, f);
+        if (full.semi_major * 1.15 < options.min_ring_radius_px ||
+            (options.max_ring_radius_px > 0 && full.semi_major > 1.15 * options.max_ring_radius_px)) {
+          continue;
+        }
+        // The second pass sees most contours as the first did: a candidate that repeats one of the
+        // first pass's (the same kind, centre and axes within 10%) would refine the same way.
+        const auto repeats = [&](const Coarse& u) {
+          const double tol = 0.1 * u.e.semi_major;
+          return u.hole == hole && (u.e.center - full.center).norm() < tol &&
+                 std::abs(u.e.semi_major - full.semi_major) < tol &&
+                 std::abs(u.e.semi_minor - full.semi_minor) < tol;
+        };
+        if (pass == 1 && std::any_of(coarse.begin() + static_cast<std::ptrdiff_t>(first_pass_begin),
+                                     coarse.begin() + static_cast<std::ptrdiff_t>(first_pass_end), repeats)) {
+          continue;
+        }
+        coarse.push_back({full, L, hole});
       }
-      // The searched size range, at full resolution (coarse ellipses are within ~15%).
-      const Ellipse full = scale_ellipse(e, f);
-      if (full.semi_major * 1.15 < options.min_ring_radius_px ||
-          (options.max_ring_radius_px > 0 && full.semi_major > 1.15 * options.max_ring_radius_px)) {
-        continue;
-      }
-      coarse.push_back({full, L, hole});
     }
     if (top) break;
     cv::Mat next;
@@ -302,11 +333,11 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   std::vector<RingCandidate> out;
   std::vector<double> vals;
   // The band inside the ring (0.58-0.72 of the outer radius) lighter than the ring band by at least
-  // `share` of the contrast (at least 20 levels).
-  const auto lighter_band_inside = [&](const Ellipse& e, double share) {
-    band_stats(gray, e, e.center, 0.5 * (1 + ratio) - 0.03, 0.97, vals);
+  // `share` of the contrast (at least 20 levels); `sparse`: on band_stats' coarse rays.
+  const auto lighter_band_inside = [&](const Ellipse& e, double share, bool sparse) {
+    band_stats(gray, e, e.center, 0.5 * (1 + ratio) - 0.03, 0.97, vals, sparse);
     const double ring0 = percentile(vals, 0.5);
-    band_stats(gray, e, e.center, 0.58, 0.72, vals);
+    band_stats(gray, e, e.center, 0.58, 0.72, vals, sparse);
     const double inner0 = percentile(vals, 0.5), inner_high0 = percentile(vals, 0.85);
     return inner0 - ring0 >= share * std::max(20.0, inner_high0 - ring0);
   };
@@ -321,8 +352,9 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     const double r = 0.5 * (e0.semi_major + e0.semi_minor);
     const double width = (1.0 - ratio) * r;  // ring width, px
     // Filled blobs (most of the clutter's candidates) fail even on the coarse ellipse: a coarse
-    // ellipse 10% off still has a ring's white band inside its ring band, a blob has none.
-    if (!lighter_band_inside(e0, 0.05)) {
+    // ellipse 10% off still has a ring's white band inside its ring band, a blob has none. (On rays
+    // 2 px apart: a fifth of a landmark-free frame's time went to this test on 1 px rays.)
+    if (!lighter_band_inside(e0, 0.05, true)) {
       reject(e0.center, "rings: no lighter band inside the ring (a disc or a blob)");
       continue;
     }
@@ -364,7 +396,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     }
     // A first, looser radial-profile test on this fit, before the refinement passes below: most
     // clutter that gets this far is a filled blob (the strict test on the refined ellipse follows).
-    if (!lighter_band_inside(*outer, 0.15)) {
+    if (!lighter_band_inside(*outer, 0.15, false)) {
       reject(outer->center, "rings: no lighter band inside the ring (a disc or a blob)");
       continue;
     }

@@ -147,10 +147,10 @@ TEST(Detect, FarAwayOnlyRings) {
 }
 
 // 6-7 m away over clutter, with 1 px of blur and noise 4 (the sweep's weakest series), the ring's
-// 8.5 mm white margin is under a pixel and the ring merges with the frame and with dark clutter: a
-// hole's coarse ellipse near the ring is then too large for the outer edge's search. Such candidates
-// are tried again at smaller sizes about their centre (docs/detect.md). Measured on these 80 views:
-// 67 found, 56 without the retries.
+// 8.5 mm white margin is under a pixel and the ring merges with the frame and with clutter. Level 0
+// is thresholded a second time with a block sized for small rings, and a hole's coarse ellipse that
+// is too large for the outer edge's search is tried again smaller (docs/detect.md). Measured on
+// these 80 views: 71 found; 67 with the retries alone, 56 with neither.
 TEST(Detect, FarRingsMergedWithClutterAreFoundAtTheirOwnSize) {
   const auto cam = qrl::camera::paper_camera();
   const qrl::marker::Pattern pattern{kObject};
@@ -180,7 +180,7 @@ TEST(Detect, FarRingsMergedWithClutterAreFoundAtTheirOwnSize) {
       }
     }
   }
-  EXPECT_GE(found, 64) << found << " of " << views << " found";
+  EXPECT_GE(found, 68) << found << " of " << views << " found";
 }
 
 // 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
