@@ -112,8 +112,9 @@ void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c,
   }
 }
 
-// The q-quantile of v (nearest rank below), reordering v in place (every caller passes scratch
-// values it refills before the next call; a copy per call was 6% of a landmark-free frame).
+// The q-quantile of v (nearest rank below), reordering v in place: every caller passes scratch
+// values it refills before the next call, so no copy is needed (percentile() with its copy took 6%
+// of a landmark-free frame's time).
 double percentile(std::vector<double>& v, double q) {
   if (v.empty()) return 0;
   size_t k = static_cast<size_t>(std::clamp(q, 0.0, 1.0) * (v.size() - 1));
