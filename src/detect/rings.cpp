@@ -7,6 +7,7 @@
 // the outer and inner edges, robust ellipse fits, a radial-profile test (dark ring, lighter band
 // inside it) that rejects filled discs and clutter, and the perspective-corrected centre.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -84,14 +85,14 @@ std::vector<Eigen::Vector2d> edge_points(const cv::Mat& gray, const Ellipse& gue
 }
 
 // Mean grey level over an elliptical band [r0, r1] (fractions of the ellipse) sampled on rays.
-// `coarse`: rays and samples twice as far apart (and half as many at most), for the loose first test.
+// `sparse`: rays and samples twice as far apart (and half as many at most), for the loose first test.
 void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c, double r0, double r1,
-                std::vector<double>& values, bool coarse = false) {
+                std::vector<double>& values, bool sparse = false) {
   values.clear();
   const double r = 0.5 * (e.semi_major + e.semi_minor);
   // Rays about 1 px apart along the ellipse and samples about 0.7 px apart along each ray, capped: the
   // medians taken from these are settled long before a large ring's hundreds of rays x dozens of samples.
-  const int k = coarse ? 2 : 1;
+  const int k = sparse ? 2 : 1;
   const int n = std::clamp(static_cast<int>(2 * M_PI * r / k), 32 / k, 180 / k);
   const int m = std::clamp(static_cast<int>((r1 - r0) * r / (0.7 * k)), 2, 8 / k);
   EllipseWalk walk(e, n);
@@ -334,7 +335,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   std::vector<RingCandidate> out;
   std::vector<double> vals;
   // The band inside the ring (0.58-0.72 of the outer radius) lighter than the ring band by at least
-  // `share` of the contrast (at least 20 levels); `sparse`: on band_stats' coarse rays.
+  // `share` of the contrast (at least 20 levels); `sparse`: on band_stats' sparse rays.
   const auto lighter_band_inside = [&](const Ellipse& e, double share, bool sparse) {
     band_stats(gray, e, e.center, 0.5 * (1 + ratio) - 0.03, 0.97, vals, sparse);
     const double ring0 = percentile(vals, 0.5);
@@ -343,7 +344,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     return inner0 - ring0 >= share * std::max(20.0, inner_high0 - ring0);
   };
   for (size_t ci = 0; ci < coarse.size(); ++ci) {
-    const Coarse cc = coarse[ci];
+    const Coarse cc = coarse[ci];  // (a copy: the retries below insert into `coarse`)
     const Ellipse& e0 = cc.e;
     if (std::any_of(out.begin(), out.end(),
                     [&](const RingCandidate& u) { return ellipse_distance(u.outer, e0.center) < 0; })) {
@@ -374,14 +375,14 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       // ratio, can be too large for the outer edge's search window: try it again at smaller sizes
       // about the same centre, next (before any smaller candidate).
       if (!cc.retry && cc.hole && r >= kRetryMinRadius && r < kRetryMaxRadius) {
-        for (double s : kRetryScales) {
-          Coarse smaller = cc;
-          smaller.retry = true;
-          smaller.e.semi_major *= s;
-          smaller.e.semi_minor *= s;
-          coarse.insert(coarse.begin() + static_cast<std::ptrdiff_t>(++ci), smaller);
+        std::array<Coarse, std::size(kRetryScales)> smaller;
+        for (size_t i = 0; i < smaller.size(); ++i) {
+          smaller[i] = cc;
+          smaller[i].retry = true;
+          smaller[i].e.semi_major *= kRetryScales[i];
+          smaller[i].e.semi_minor *= kRetryScales[i];
         }
-        ci -= std::size(kRetryScales);
+        coarse.insert(coarse.begin() + static_cast<std::ptrdiff_t>(ci) + 1, smaller.begin(), smaller.end());
       }
       reject(e0.center, "rings: too few outer edge points (" + std::to_string(pts.size()) + " of " +
                             std::to_string(n_samples) + " in view, " + std::to_string(n_all) +

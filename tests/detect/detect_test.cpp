@@ -152,8 +152,7 @@ TEST(Detect, FarAwayOnlyRings) {
 // is too large for the outer edge's search is tried again smaller (docs/detect.md). Measured on
 // these 80 views: 71 found; 67 with the retries alone, 56 with neither.
 TEST(Detect, FarRingsMergedWithClutterAreFoundAtTheirOwnSize) {
-  const auto cam = qrl::camera::paper_camera();
-  const qrl::marker::Pattern pattern{kObject};
+  Scene s;
   int found = 0, views = 0;
   for (double yaw : {0.0, 30.0}) {
     for (double dist : {6.0, 7.0}) {
@@ -165,10 +164,8 @@ TEST(Detect, FarRingsMergedWithClutterAreFoundAtTheirOwnSize) {
         opt.defocus_sigma_px = 1;
         opt.noise_sigma = 4;
         const Eigen::Vector2d offset((i * 37) % 200 - 100, (i * 53) % 160 - 80);
-        const auto pose = qrl::imaging::view_pose(dist, qrl::deg2rad(yaw), qrl::deg2rad(i % 7 - 3),
-                                                  qrl::deg2rad(i % 11 - 5), offset, &cam);
-        const auto r = qrl::imaging::render(cam, qrl::imaging::SceneLandmark{&pattern, pose}, opt);
-        const auto d = qrl::detect::detect(r.image, cam);
+        const auto r = s.render(dist, yaw, opt, i % 7 - 3, i % 11 - 5, offset);
+        const auto d = qrl::detect::detect(r.image, s.cam);
         ++views;
         for (const auto& l : d.landmarks) {
           EXPECT_LT((l.ring_center_px - r.truth[0].ring_center_px).norm(), 3.0)
