@@ -2,7 +2,8 @@
 //
 // A Gaussian pyramid makes the search scale-free: at each level a mean-adaptive threshold (block
 // sized to the rings searched at that level) and the outer contours of dark components give ellipse
-// candidates whose outer radius is 7-56 px at that level (from 2.5 px at full resolution). Each
+// candidates whose outer radius is 7-56 px at that level (from 2.5 px at full resolution); level 1
+// also votes for circles of 6-20 px (full resolution), for far rings that no contour isolates. Each
 // candidate is then refined on the full-resolution image: sub-pixel edge points along the normals of
 // the outer and inner edges, robust ellipse fits, a radial-profile test (dark ring, lighter band
 // inside it) that rejects filled discs and clutter, and the perspective-corrected centre.
@@ -28,6 +29,19 @@ constexpr double kSmallRingRadius = 16.0;
 constexpr double kRetryMinRadius = 11.0;
 constexpr double kRetryMaxRadius = 40.0;
 constexpr double kRetryScales[] = {0.85, 0.72, 0.6};
+// The circle vote at level 1 (cv::HoughCircles, HOUGH_GRADIENT): radii in level-1 px (6-20 px at full
+// resolution), the closest two centres may be, Canny's upper threshold, the votes a centre needs,
+// how many of the strongest circles become candidates, and the sizes tried about each (besides an
+// ellipse measured about it).
+constexpr double kVoteMinRadius = 3.0;
+constexpr double kVoteMaxRadius = 10.0;
+constexpr double kVoteMinDistance = 4.0;
+constexpr double kVoteCannyHigh = 60.0;
+constexpr double kVoteAccumulator = 10.0;
+constexpr size_t kVoteCandidates = 10;
+constexpr double kVoteScales[] = {0.8, 0.9, 1.0, 1.1, 1.2};
+// The outer edge's search window about a voted circle, as a fraction of its radius.
+constexpr double kVoteEdgeWindow = 0.45;
 
 // From pyramid level coordinates to full resolution: cv::pyrDown's pixel i is the Gaussian centred on
 // the finer level's pixel 2i, so a level's coordinates scale by 2^L about pixel 0 (not about the
@@ -185,6 +199,7 @@ struct Coarse {
   int level;
   bool hole = false;   // from a hole's contour (scaled by the standard's ratio)
   bool retry = false;  // a smaller retry of a candidate whose outer edge failed
+  bool vote = false;   // from level 1's circle vote, tried after every contour's candidate
 };
 
 }  // namespace
@@ -209,6 +224,11 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     return rmax * 1.15 * f < options.min_ring_radius_px ||
            (options.max_ring_radius_px > 0 && rmin * f > options.max_ring_radius_px);
   };
+  // The searched size range, at full resolution (coarse ellipses are within ~15%).
+  const auto searched_size = [&](const Ellipse& full) {
+    return full.semi_major * 1.15 >= options.min_ring_radius_px &&
+           (options.max_ring_radius_px <= 0 || full.semi_major <= 1.15 * options.max_ring_radius_px);
+  };
   for (int L = 0;; ++L) {
     // The smallest block adaptiveThreshold takes is 3 px; a level (or image) narrower than 4 px holds
     // no ring anyway. (Found by fuzz_detect_raw: a 1 x 225 image threw from OpenCV.)
@@ -219,6 +239,39 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // At the top level, anything up to the image's size: a ring whose hole still fits in the image
     // (its outer edge may run out of view, close up) is found by the hole's contour.
     const double rmax = top ? 0.5 * std::min(level.cols, level.rows) / ratio : kLevelMaxRadius;
+    // Level 1 also votes for circles (cv::HoughCircles: Canny edges vote along their gradient), for
+    // rings with no contour of their own: far away over clutter the threshold joins a ring of 6-20
+    // px to the clutter around it (docs/detect.md). The strongest circles become candidates, at
+    // several sizes about the voted radius, which is only good to a pixel or two at this level.
+    if (L == 1 && !skipped(1, kVoteMinRadius, kVoteMaxRadius)) {
+      std::vector<cv::Vec3f> circles;
+      cv::HoughCircles(level, circles, cv::HOUGH_GRADIENT, 1, kVoteMinDistance, kVoteCannyHigh, kVoteAccumulator,
+                       static_cast<int>(kVoteMinRadius), static_cast<int>(kVoteMaxRadius));
+      for (size_t k = 0; k < std::min(circles.size(), kVoteCandidates); ++k) {
+        Ellipse circle;
+        circle.center = Eigen::Vector2d(circles[k][0], circles[k][1]);
+        circle.semi_major = circle.semi_minor = circles[k][2];
+        circle.angle = 0;
+        const Ellipse full = scale_ellipse(circle, f);
+        for (double scale : kVoteScales) {
+          Ellipse e = full;
+          e.semi_major *= scale;
+          e.semi_minor *= scale;
+          if (searched_size(e)) coarse.push_back({e, L, false, false, true});
+        }
+        // And the ellipse of the outer edge measured about the circle in a wide window: a tilted
+        // ring's circle is too far from its edge for any of the sizes above.
+        const double r = full.semi_major;
+        std::vector<Eigen::Vector2d> pts = edge_points(gray, full, true, kVoteEdgeWindow * r, 4.0);
+        if (pts.size() < 12) continue;
+        const auto fit = fit_ellipse(pts, std::max(1.0, 0.1 * (1 - ratio) * r));
+        if (fit && fit->points >= 0.5 * edge_samples(full) && fit->semi_minor > 0.2 * fit->semi_major &&
+            (fit->center - full.center).norm() < 0.3 * r && fit->semi_major > 0.6 * r && fit->semi_major < 1.8 * r &&
+            searched_size(*fit)) {
+          coarse.push_back({*fit, L, false, false, true});
+        }
+      }
+    }
     if (skipped(L, rmin, rmax)) {
       if (top) break;
       cv::Mat next;
@@ -298,12 +351,8 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
           e.semi_major /= ratio;
           e.semi_minor /= ratio;
         }
-        // The searched size range, at full resolution (coarse ellipses are within ~15%).
         const Ellipse full = scale_ellipse(e, f);
-        if (full.semi_major * 1.15 < options.min_ring_radius_px ||
-            (options.max_ring_radius_px > 0 && full.semi_major > 1.15 * options.max_ring_radius_px)) {
-          continue;
-        }
+        if (!searched_size(full)) continue;
         // The second pass sees most contours as the first did: a candidate that repeats one of the
         // first pass's (the same kind, centre and axes within 10%) would refine the same way.
         const auto repeats = [&](const Coarse& u) {
@@ -330,8 +379,11 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   // the same ring seen at another pyramid level: the refinement converges to the same ellipse from
   // either start) is part of it and needs no refinement (the final passes below still merge and
   // order what was refined).
-  std::stable_sort(coarse.begin(), coarse.end(),
-                   [](const Coarse& a, const Coarse& b) { return a.e.semi_major > b.e.semi_major; });
+  // The circle vote's candidates come last: a ring that a contour found skips them (they lie inside
+  // it), and they cannot displace a contour's refinement.
+  std::stable_sort(coarse.begin(), coarse.end(), [](const Coarse& a, const Coarse& b) {
+    return a.vote != b.vote ? !a.vote : a.e.semi_major > b.e.semi_major;
+  });
   std::vector<RingCandidate> out;
   std::vector<double> vals;
   // The band inside the ring (0.58-0.72 of the outer radius) lighter than the ring band by at least
