@@ -146,38 +146,54 @@ TEST(Detect, FarAwayOnlyRings) {
   EXPECT_NEAR(d.landmarks[0].range_m, 15.0, 1.5);
 }
 
+// Views over clutter with 1 px of blur and noise 4 (the sweep's weakest series), 20 per (yaw deg,
+// distance m) pair, offset and tilted a little: how many find the landmark. No detection may land
+// away from it.
+int found_over_clutter(Scene& s, std::initializer_list<std::pair<double, double>> yaw_dist, std::uint64_t clutter_seed,
+                       std::uint64_t noise_seed) {
+  int found = 0;
+  for (const auto& [yaw, dist] : yaw_dist) {
+    for (int i = 0; i < 20; ++i) {
+      qrl::imaging::RenderOptions opt;
+      opt.background = qrl::imaging::Background::Clutter;
+      opt.clutter_seed = clutter_seed + i;
+      opt.seed = noise_seed + i;
+      opt.defocus_sigma_px = 1;
+      opt.noise_sigma = 4;
+      const Eigen::Vector2d offset((i * 37) % 200 - 100, (i * 53) % 160 - 80);
+      const auto r = s.render(dist, yaw, opt, i % 7 - 3, i % 11 - 5, offset);
+      const auto d = qrl::detect::detect(r.image, s.cam);
+      for (const auto& l : d.landmarks) {
+        EXPECT_LT((l.ring_center_px - r.truth[0].ring_center_px).norm(), 3.0)
+            << dist << " m, yaw " << yaw << ", view " << i << ": a detection away from the landmark";
+      }
+      found += std::any_of(d.landmarks.begin(), d.landmarks.end(), [&](const auto& l) {
+        return (l.ring_center_px - r.truth[0].ring_center_px).norm() < 3.0;
+      });
+    }
+  }
+  return found;
+}
+
 // 6-7 m away over clutter, with 1 px of blur and noise 4 (the sweep's weakest series), the ring's
 // 8.5 mm white margin is under a pixel and the ring merges with the frame and with clutter. Level 0
 // is thresholded a second time with a block sized for small rings, and a hole's coarse ellipse that
 // is too large for the outer edge's search is tried again smaller (docs/detect.md). Measured on
-// these 80 views: 71 found; 67 with the retries alone, 56 with neither.
+// these 80 views: 79 found; 71 without the circle vote (next test), 67 with the retries alone, 56
+// with neither.
 TEST(Detect, FarRingsMergedWithClutterAreFoundAtTheirOwnSize) {
   Scene s;
-  int found = 0, views = 0;
-  for (double yaw : {0.0, 30.0}) {
-    for (double dist : {6.0, 7.0}) {
-      for (int i = 0; i < 20; ++i) {
-        qrl::imaging::RenderOptions opt;
-        opt.background = qrl::imaging::Background::Clutter;
-        opt.clutter_seed = 1000 + i;
-        opt.seed = 77 + i;
-        opt.defocus_sigma_px = 1;
-        opt.noise_sigma = 4;
-        const Eigen::Vector2d offset((i * 37) % 200 - 100, (i * 53) % 160 - 80);
-        const auto r = s.render(dist, yaw, opt, i % 7 - 3, i % 11 - 5, offset);
-        const auto d = qrl::detect::detect(r.image, s.cam);
-        ++views;
-        for (const auto& l : d.landmarks) {
-          EXPECT_LT((l.ring_center_px - r.truth[0].ring_center_px).norm(), 3.0)
-              << dist << " m, yaw " << yaw << ", view " << i << ": a detection away from the landmark";
-        }
-        found += std::any_of(d.landmarks.begin(), d.landmarks.end(), [&](const auto& l) {
-          return (l.ring_center_px - r.truth[0].ring_center_px).norm() < 3.0;
-        });
-      }
-    }
-  }
-  EXPECT_GE(found, 68) << found << " of " << views << " found";
+  const int found = found_over_clutter(s, {{0, 6}, {0, 7}, {30, 6}, {30, 7}}, 1000, 77);
+  EXPECT_GE(found, 76) << found << " of 80 found";
+}
+
+// 8-10 m away over clutter most rings missed have no contour of their own, not even a wrong-sized
+// one: level 1's circle vote gives them a candidate (docs/detect.md). Measured on these 60 views:
+// 54 found, 45 without the vote.
+TEST(Detect, FarRingsWithNoContourOfTheirOwnAreFoundByTheCircleVote) {
+  Scene s;
+  const int found = found_over_clutter(s, {{0, 8}, {0, 10}, {30, 8}}, 2000, 177);
+  EXPECT_GE(found, 52) << found << " of 60 found";
 }
 
 // 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
