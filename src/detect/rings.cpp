@@ -42,6 +42,11 @@ constexpr size_t kVoteCandidates = 10;
 constexpr double kVoteScales[] = {0.8, 0.9, 1.0, 1.1, 1.2};
 // The outer edge's search window about a voted circle, as a fraction of its radius.
 constexpr double kVoteEdgeWindow = 0.45;
+// The largest 4-fold residual of a ring's outer edge: px, and relative to its radius. Measured on
+// 953 true rings of 16-28 px (4.5-7.5 m, blur 0-2, noise 0-8, flat and clutter, yaw 0-70): at most
+// 0.29 px; QR finder patterns passing as rings close up: 0.41-0.60 px (0.021-0.026 r).
+constexpr double kMaxFourfoldPx = 0.35;
+constexpr double kMaxFourfoldRel = 0.015;
 
 // From pyramid level coordinates to full resolution: cv::pyrDown's pixel i is the Gaussian centred on
 // the finer level's pixel 2i, so a level's coordinates scale by 2^L about pixel 0 (not about the
@@ -135,6 +140,27 @@ double percentile(std::vector<double>& v, double q) {
   size_t k = static_cast<size_t>(std::clamp(q, 0.0, 1.0) * (v.size() - 1));
   std::nth_element(v.begin(), v.begin() + k, v.end());
   return v[k];
+}
+
+// Amplitude (px) of the 4-fold harmonic of the points' radial residuals to the ellipse e, as a
+// function of the ellipse's parametric angle: about the noise's for a ring, large for a rounded
+// square, whose sides fall inside the fitted ellipse and whose corners outside it.
+double fourfold_residual(const Ellipse& e, const std::vector<Eigen::Vector2d>& points) {
+  if (points.size() < 8) return 0;
+  const double c = std::cos(e.angle), s = std::sin(e.angle);
+  Eigen::Matrix3d AtA = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d Atr = Eigen::Vector3d::Zero();
+  for (const auto& p : points) {
+    const Eigen::Vector2d d = p - e.center;
+    const double x = (c * d.x() + s * d.y()) / e.semi_major, y = (-s * d.x() + c * d.y()) / e.semi_minor;
+    const double phi = std::atan2(y, x);
+    const double residual = (std::hypot(x, y) - 1) * std::hypot(e.semi_major * std::cos(phi), e.semi_minor * std::sin(phi));
+    const Eigen::Vector3d row(1, std::cos(4 * phi), std::sin(4 * phi));
+    AtA += row * row.transpose();
+    Atr += row * residual;
+  }
+  const Eigen::Vector3d h = AtA.ldlt().solve(Atr);
+  return std::hypot(h[1], h[2]);
 }
 
 // Fraction of the angles (rays from the centre) at which the ring band [0.88, 0.97] is darker than
@@ -472,6 +498,14 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     }
     rc.outer = *outer;
     rc.in_view = static_cast<double>(n_samples) / std::max(1, edge_samples(rc.outer));
+    // A ring's outer edge is an ellipse all around; a square ring's (a QR code's finder pattern seen
+    // close up, inside a landmark whose own ring is out of view) leaves residuals that swing 4 times
+    // around it, which no ellipse absorbs (docs/detect.md, "Close up, the ring out of view").
+    if (const double a4 = fourfold_residual(rc.outer, rc.outer_edge); a4 > std::max(kMaxFourfoldPx, kMaxFourfoldRel * 0.5 * (rc.outer.semi_major + rc.outer.semi_minor))) {
+      reject(rc.outer.center, "rings: the outer edge is a rounded square (a QR finder pattern): 4-fold residual " +
+                                  std::to_string(a4).substr(0, 4) + " px");
+      continue;
+    }
     // Radial profile: ring band dark, band inside it lighter (filled discs and blobs fail here).
     band_stats(gray, rc.outer, rc.outer.center, 0.5 * (1 + ratio) - 0.03, 0.97, vals);
     const double ring_level = percentile(vals, 0.5);

@@ -609,6 +609,38 @@ TEST(Detect, AtArmsLengthNoFinderPatternPassesAsALandmark) {
   EXPECT_EQ(phantoms, 0) << "in " << views << " views";
 }
 
+// The same at steep angles and any roll (0.35-0.5 m, yaw 15 and 60 deg, offset in the view, blur
+// 0-1 px, noise 0-4): there the finder pattern's frame step fails too, and it would be reported at
+// the rings' stage, 4-8 m away. Its outer edge is a rounded square, not an ellipse: the 4-fold
+// residual test drops most of them (docs/detect.md). Measured on these 96 views: 5 phantoms left, all
+// at yaw 60 and 0.35-0.45 m, where the finder pattern is a blurred trapezoid whose 4-fold residual
+// (0.28-0.35 px) is a true ring's (at most 0.29 px); 12 without the test. The landmark itself is
+// found in 36 (its ring mostly out of view: docs/detect.md), as often as without the test.
+TEST(Detect, CloseUpAtSteepAnglesFinderPatternsRarelyPassAsRings) {
+  Scene s;
+  int phantoms = 0, found = 0;
+  for (double yaw : {15.0, 60.0})
+    for (double dist : {0.35, 0.4, 0.45, 0.5})
+      for (int i = 0; i < 12; ++i) {
+        qrl::imaging::RenderOptions opt;
+        opt.seed = 3100 + i;
+        opt.defocus_sigma_px = (i % 3) * 0.5;
+        opt.noise_sigma = (i % 2) * 4;
+        const Eigen::Vector2d offset((i * 37) % 120 - 60, (i * 53) % 100 - 50);
+        const auto r = s.render(dist, yaw, opt, i % 7 - 3, (i % 11 - 5) * 20.0, offset);
+        for (const auto& lm : qrl::detect::detect(r.image, s.cam).landmarks) {
+          if ((lm.ring_center_px - r.truth[0].ring_center_px).norm() < 15) {
+            ++found;
+            continue;
+          }
+          ++phantoms;
+          EXPECT_EQ(yaw, 60.0) << dist << " m, view " << i << ": a finder pattern at " << lm.range_m << " m";
+        }
+      }
+  EXPECT_LE(phantoms, 6);
+  EXPECT_GE(found, 34) << "the landmark itself, of 96 views";
+}
+
 // Frame 871 of `qrlandmark eval video` (2 m, yaw 12 deg, pitch 4 deg, clutter, colour, defocus 0.6 px,
 // noise 3, seed 872): the joint read handed zxing-cpp a module pattern on which it threw
 // std::out_of_range (BitSource::readBits), which escaped detect() and ended `locate` on the video.
