@@ -41,6 +41,11 @@ struct Options {
   // step 2
   double min_frame_side_px = 8.0;   // below this, stop at the rings
   double min_notch_contrast = 0.12; // orientation notch: (notch - ring) / (paper - ink) at least
+  // Close up, where the ring runs out of view (under about 0.55 m with the paper's camera): frames
+  // found by their own outline, with a side of at least close_up_min_side_px, labelled by the code's
+  // read (docs/detect.md, "Close up"). Only a frame whose code reads is reported.
+  bool close_up = true;
+  double close_up_min_side_px = 150.0;
   // step 3
   double corner_sigma_px = 0.0;     // corner noise for the covariance; 0 = from the line-fit residuals
   // step 4

@@ -1,4 +1,5 @@
 // The detector's driver: the four steps in order, with a time profile.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -52,6 +53,202 @@ cv::Mat undistorted_image(const cv::Mat& gray, const camera::Camera& cam) {
   return out;
 }
 
+// Whether p lies inside the convex quad q (either orientation).
+bool inside_quad(const std::array<Eigen::Vector2d, 4>& q, const Eigen::Vector2d& p) {
+  int pos = 0, neg = 0;
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector2d a = q[i], b = q[(i + 1) % 4];
+    const double c = (b - a).x() * (p - a).y() - (b - a).y() * (p - a).x();
+    (c >= 0 ? pos : neg)++;
+  }
+  return pos == 4 || neg == 4;
+}
+
+// Close up the ring runs out of view and the ring step misses the landmark, while its frame and code
+// are large and clear (from about 0.55 m down to where the frame leaves the view, ~0.35 m with the
+// paper's camera). The frame is then found by its outline (closeup.cpp), its labels by the code's
+// read under each quarter turn (the read samples the module grid where the labels put it: only the
+// right labelling decodes), and the pose from its corners alone. Only a frame whose code reads is
+// reported; what the ring step reported inside its disc at the rings' stage (its code's finder
+// patterns, which look like rings 4-8 m away) is dropped.
+void close_up(const cv::Mat& gray, const camera::Camera& camera, const camera::Camera& pinhole, const Options& options,
+              Detections& out, std::vector<Rejected>* rejected) {
+  const marker::Geometry& g = options.geometry;
+  constexpr int kMaxOutlines = 3;
+  auto t = Clock::now();
+  const auto outlines = internal::frame_outlines(gray, options.close_up_min_side_px, kMaxOutlines);
+  out.timing.frame += ms_since(t);
+  Options read_options = options;
+  read_options.joint_read = false;  // the modules of a frame this large are 3 px or more
+  for (const auto& outline : outlines) {
+    const Eigen::Vector2d centre = 0.25 * (outline[0] + outline[1] + outline[2] + outline[3]);
+    const Eigen::Vector2d centre_px = camera.to_pixel(camera.distort(camera.to_normalised(centre)));
+    if (std::any_of(out.landmarks.begin(), out.landmarks.end(), [&](const Landmark& l) {
+          return l.stage != Stage::Rings && inside_quad(l.corners_px, centre_px);
+        })) {
+      continue;
+    }
+    t = Clock::now();
+    std::string why;
+    auto found = internal::frame_from_outline(gray, pinhole, outline, g, &why);
+    out.timing.frame += ms_since(t);
+    if (!found) {
+      if (rejected) rejected->push_back({centre, why});
+      continue;
+    }
+    // The ring as the labels' homography places it (for the read's levels and its blur estimate).
+    t = Clock::now();
+    internal::RingCandidate ring;
+    ring.ink_level = found->ink;
+    ring.paper_level = found->paper;
+    {
+      const Eigen::Matrix3d H = internal::corner_homography(found->frame.corners_undistorted, g);
+      std::vector<Eigen::Vector2d> rim;
+      int in_view = 0;
+      for (int k = 0; k < 48; ++k) {
+        const double a = 2 * M_PI * k / 48;
+        const Eigen::Vector3d x = H * Eigen::Vector3d(g.s(g.ring_outer_radius) * std::cos(a), g.s(g.ring_outer_radius) * std::sin(a), 1);
+        if (!(x.z() > 0)) continue;
+        rim.push_back(x.head<2>() / x.z());
+        in_view += internal::in_image(gray, rim.back());
+      }
+      if (auto e = internal::direct_ellipse_fit(rim)) ring.outer = *e;
+      ring.outer.points = 0;
+      ring.in_view = in_view / 48.0;
+      const Eigen::Vector3d c = H * Eigen::Vector3d(0, 0, 1);
+      ring.center_px = c.head<2>() / c.z();
+    }
+    std::optional<double> blur;
+    std::optional<internal::ReadResult> read;
+    internal::FrameFit frame = found->frame;
+    for (int k = 0; k < 4 && !read; ++k) {
+      internal::FrameFit turned = found->frame;
+      for (int i = 0; i < 4; ++i) {
+        turned.corners_px[i] = found->frame.corners_px[(i + k) % 4];
+        turned.corners_undistorted[i] = found->frame.corners_undistorted[(i + k) % 4];
+        turned.corner_sigma_px[i] = found->frame.corner_sigma_px[(i + k) % 4];
+      }
+      internal::ReadResult rr = internal::read_qr(gray, pinhole, internal::corner_homography(turned.corners_undistorted, g),
+                                                  ring, read_options, blur);
+      if (!rr.text.empty()) {
+        read = std::move(rr);
+        frame = turned;
+      }
+    }
+    out.timing.read += ms_since(t);
+    if (!read) {
+      if (rejected) rejected->push_back({centre, "close up: a dark quadrilateral whose code does not read in any orientation"});
+      continue;
+    }
+    Landmark lm;
+    lm.stage = Stage::Frame;
+    for (int i = 0; i < 4; ++i) lm.corners_px[i] = frame.corners_px[i];
+    lm.line_fit_rms_px = frame.line_rms_px;
+    t = Clock::now();
+    const auto P = g.corners();
+    std::array<double, 4> sig;
+    for (int i = 0; i < 4; ++i)
+      sig[i] = options.corner_sigma_px > 0 ? options.corner_sigma_px : std::max(0.02, frame.corner_sigma_px[i]);
+    pose::PlaneObservations obs;
+    obs.image_px = frame.corners_undistorted;
+    obs.landmark_points = P;
+    obs.K = camera.K;
+    obs.sigma_px = sig;
+    const pose::RefineOptions ropt;
+    pose::PoseEstimate est = pose::estimate(obs, ropt);
+    const Eigen::Matrix3d H = internal::corner_homography(frame.corners_undistorted, g);
+    if (est.ok()) {
+      // Both branches refined jointly on the corners and the ring's edges in view (as step 3 does for
+      // a ring found by the ring step); the lower chi2 wins.
+      const internal::RingEdges edges = internal::ring_edges_from_homography(gray, H, g, found->ink, found->paper);
+      internal::JointInput jin;
+      jin.K = camera.K;
+      jin.landmark_corners = P;
+      jin.corners = frame.corners_undistorted;
+      jin.corner_sigma = sig;
+      jin.outer_edge = edges.outer;
+      jin.inner_edge = edges.inner;
+      jin.outer_radius = g.s(g.ring_outer_radius);
+      jin.inner_radius = g.s(g.ring_inner_radius);
+      jin.edge_sigma = std::max(0.05, edges.rms_px);
+      const internal::JointResult jb = internal::refine_joint(jin, est.best.cam_T_landmark);
+      internal::JointResult ja;
+      if (est.alternative) ja = internal::refine_joint(jin, est.alternative->cam_T_landmark);
+      if (jb.ok || ja.ok) {
+        const bool take_alt = ja.ok && (!jb.ok || ja.chi2 < jb.chi2);
+        const internal::JointResult& win = take_alt ? ja : jb;
+        const internal::JointResult& lose = take_alt ? jb : ja;
+        est.best.cam_T_landmark = win.cam_T_landmark;
+        est.best.rms_error_px = pose::rms_reprojection_error(obs, win.cam_T_landmark);
+        est.best.chi2 = win.chi2;
+        est.best.iterations = win.iterations;
+        est.best.termination = pose::Termination::Cost;
+        est.covariance = win.covariance;
+        lm.ring_rms_best_px = win.ring_rms_px;
+        if (lose.ok && pose::rotation_error(lose.cam_T_landmark, win.cam_T_landmark) > 1e-3) {
+          pose::Solution other;
+          other.cam_T_landmark = lose.cam_T_landmark;
+          other.rms_error_px = pose::rms_reprojection_error(obs, lose.cam_T_landmark);
+          other.chi2 = lose.chi2;
+          other.iterations = lose.iterations;
+          other.termination = pose::Termination::Cost;
+          est.alternative = other;
+          est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, other.rms_error_px);
+          est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * (lose.chi2 - win.chi2)));
+          lm.ring_rms_alternative_px = lose.ring_rms_px;
+        } else {
+          est.alternative.reset();
+          est.alternative_probability = 0;
+          est.ambiguity_ratio = 0;
+        }
+        est.ambiguous = est.alternative_probability > ropt.max_alternative_probability;
+      }
+    }
+    out.timing.pose += ms_since(t);
+    const Eigen::Vector3d c = H * Eigen::Vector3d(0, 0, 1);
+    Eigen::Vector2d centre_undistorted = c.head<2>() / c.z();
+    if (est.ok()) {
+      lm.ambiguous = est.ambiguous;
+      const Eigen::Vector3d tr = est.best.cam_T_landmark.translation();
+      lm.range_m = tr.norm();
+      lm.bearing = tr.normalized();
+      centre_undistorted = pinhole.project(tr);
+      // The corners of the refined pose, as step 3 reports them: they use the ring's edges too.
+      for (int i = 0; i < 4; ++i) {
+        const Eigen::Vector3d pc = est.best.cam_T_landmark * P[i];
+        if (pc.z() > 0) lm.corners_px[i] = camera.project(pc);
+      }
+      lm.pose = est;
+    } else {
+      lm.range_m = 0;
+      lm.bearing = pinhole.unproject(centre_undistorted);
+    }
+    lm.ring_center_px = camera.to_pixel(camera.distort(camera.to_normalised(centre_undistorted)));
+    if (options.decode) {
+      lm.payload_text = read->text;
+      lm.qr_version = read->version;
+      auto parsed = payload::parse(read->text);
+      if (parsed) {
+        lm.fields = *parsed.value;
+        lm.stage = Stage::Decoded;
+      } else {
+        lm.read_error = "payload: " + parsed.error.to_string();
+      }
+    }
+    // What the ring step reported inside this landmark's disc, at the rings' stage, is part of it.
+    const Eigen::Matrix3d Hinv = H.inverse();
+    std::erase_if(out.landmarks, [&](const Landmark& l) {
+      if (l.stage != Stage::Rings) return false;
+      const Eigen::Vector2d u = camera.undistort_pixel(l.ring_center_px).point;
+      const Eigen::Vector3d X = Hinv * Eigen::Vector3d(u.x(), u.y(), 1);
+      const bool inside = X.z() != 0 && (X.head<2>() / X.z()).norm() < g.extent_radius();
+      if (inside && rejected) rejected->push_back({u, "rings: inside a landmark found close up (its code's finder pattern)"});
+      return inside;
+    });
+    out.landmarks.push_back(std::move(lm));
+  }
+}
+
 }  // namespace
 
 const char* to_string(Stage stage) {
@@ -71,6 +268,7 @@ std::string Options::validate() const {
   if (!(ring_ratio_tolerance > 0 && ring_ratio_tolerance < 0.5)) return "ring_ratio_tolerance must be in (0, 0.5)";
   if (!(min_frame_side_px >= 4)) return "min_frame_side_px must be >= 4";
   if (!(min_notch_contrast > 0 && min_notch_contrast < 1)) return "min_notch_contrast must be in (0, 1)";
+  if (!(close_up_min_side_px >= 40)) return "close_up_min_side_px must be >= 40";
   if (!(corner_sigma_px >= 0)) return "corner_sigma_px must be >= 0";
   if (!(photometric_max_pixels >= 100)) return "photometric_max_pixels must be >= 100";
   return {};
@@ -390,6 +588,9 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
     }
     out.landmarks.push_back(std::move(lm));
   }
+
+  // close up: frames found by their outline where no landmark with corners covers them
+  if (options.close_up) close_up(gray, camera, pinhole, options, out, rejected);
   out.timing.total = ms_since(t_start);
   return out;
 }

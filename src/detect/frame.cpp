@@ -288,30 +288,17 @@ Eigen::Matrix3d corner_homography(const std::array<Eigen::Vector2d, 4>& img, con
   return H;
 }
 
-std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& cam, const RingCandidate& ring,
-                                   const Options& options, std::string* why_not) {
-  auto fail = [&](const char* why) -> std::optional<FrameFit> {
+// The frame's sides measured about the quad q (image px, in order around the frame): sub-pixel
+// points of each side's outer edge (ink inside, paper outside), robust lines in undistorted pixels,
+// and the corners c[i] between sides i-1 and i (at q[i]) with their sigmas. `predicted`: q is a
+// prediction (a wider search); ink and paper: the landmark's grey levels.
+std::optional<Sides> fit_sides(const cv::Mat& gray, const camera::Camera& cam, const std::array<Eigen::Vector2d, 4>& q,
+                               bool predicted, double expected_side, double ink, double paper, const marker::Geometry& g,
+                               std::string* why_not) {
+  auto fail = [&](const char* why) -> std::optional<Sides> {
     if (why_not) *why_not = why;
     return std::nullopt;
   };
-  const marker::Geometry& g = options.geometry;
-  const double r_out = 0.5 * (ring.outer.semi_major + ring.outer.semi_minor);
-  const double expected_side = r_out * g.frame_side / g.ring_outer_radius;
-  if (ring.outer.semi_major * g.frame_side / g.ring_outer_radius < options.min_frame_side_px) {
-    return fail("frame: too small for corners");
-  }
-
-  const Notch notch = find_notch(gray, ring, g);
-  if (notch.contrast < options.min_notch_contrast) return fail("frame: orientation notch not found");
-  std::array<Eigen::Vector2d, 4> q;
-  bool predicted = false;
-  if (auto quad = outline_quad(gray, ring, g, why_not)) {
-    q = *quad;
-  } else {
-    q = predict_quad(ring, notch, g);
-    predicted = true;
-  }
-
   // --- sub-pixel edges of each side, lines in undistorted pixels
   Eigen::Vector2d qc = 0.25 * (q[0] + q[1] + q[2] + q[3]);
   const double stroke_px = expected_side * g.frame_stroke / g.frame_side;
@@ -322,8 +309,8 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
   const bool thin_stroke = stroke_px < kThinBandPx && stroke_px >= kMinBandPx;
   std::array<Line, 4> lines, level_lines;
   bool use_level_lines = thin_stroke;
-  const double level = 0.5 * (ring.ink_level + ring.paper_level);
-  FrameFit fit;
+  const double level = 0.5 * (ink + paper);
+  Sides fit;
   double rms_sum = 0;
   for (int i = 0; i < 4; ++i) {
     const Eigen::Vector2d a = q[i], b = q[(i + 1) % 4];
@@ -341,7 +328,7 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
       const Eigen::Vector2d p = a + f * (b - a);
       // Outward the paper is bright: a dark-to-bright edge along +n.
       auto hit = find_edge(gray, p, n, -search, search, 0.25);
-      if (!hit || hit->strength < 0.1 * (ring.paper_level - ring.ink_level)) continue;
+      if (!hit || hit->strength < 0.1 * (paper - ink)) continue;
       pts.push_back(to_undistorted(cam, p + hit->s * n));
       if (thin_stroke) {
         const auto x = thin ? level_crossing(gray, p, n, hit->s, 1.0, level) : std::nullopt;
@@ -368,15 +355,48 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
   // QR modules from a misfitted ring (a close ring running out of view) is off by pixels.
   if (fit.line_rms_px > 1.0) return fail("frame: the sides' edge points are not on lines (rms above 1 px)");
   if (use_level_lines) lines = level_lines;
-  std::array<Eigen::Vector2d, 4> c;  // corner i between sides i-1 and i, i.e. at q[i]
-  std::array<double, 4> csig;
   for (int i = 0; i < 4; ++i) {
     auto p = intersect(lines[(i + 3) % 4], lines[i]);
     if (!p) return fail("frame: parallel sides");
-    c[i] = *p;
-    csig[i] = std::sqrt(0.5 * (lines[(i + 3) % 4].var_offset_at(*p) + lines[i].var_offset_at(*p)));
-    if ((c[i] - to_undistorted(cam, q[i])).norm() > 0.25 * expected_side + 3) return fail("frame: corner far from the outline");
+    fit.c[i] = *p;
+    fit.csig[i] = std::sqrt(0.5 * (lines[(i + 3) % 4].var_offset_at(*p) + lines[i].var_offset_at(*p)));
+    if ((fit.c[i] - to_undistorted(cam, q[i])).norm() > 0.25 * expected_side + 3) return fail("frame: corner far from the outline");
   }
+  return fit;
+}
+
+std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& cam, const RingCandidate& ring,
+                                   const Options& options, std::string* why_not) {
+  auto fail = [&](const char* why) -> std::optional<FrameFit> {
+    if (why_not) *why_not = why;
+    return std::nullopt;
+  };
+  const marker::Geometry& g = options.geometry;
+  const double r_out = 0.5 * (ring.outer.semi_major + ring.outer.semi_minor);
+  const double expected_side = r_out * g.frame_side / g.ring_outer_radius;
+  if (ring.outer.semi_major * g.frame_side / g.ring_outer_radius < options.min_frame_side_px) {
+    return fail("frame: too small for corners");
+  }
+
+  const Notch notch = find_notch(gray, ring, g);
+  if (notch.contrast < options.min_notch_contrast) return fail("frame: orientation notch not found");
+  std::array<Eigen::Vector2d, 4> q;
+  bool predicted = false;
+  if (auto quad = outline_quad(gray, ring, g, why_not)) {
+    q = *quad;
+  } else {
+    q = predict_quad(ring, notch, g);
+    predicted = true;
+  }
+
+  std::string sides_why;
+  const auto sides = fit_sides(gray, cam, q, predicted, expected_side, ring.ink_level, ring.paper_level, g, &sides_why);
+  if (!sides) return fail(sides_why.c_str());
+  FrameFit fit;
+  fit.line_rms_px = sides->line_rms_px;
+  fit.edge_points = sides->edge_points;
+  std::array<Eigen::Vector2d, 4> c = sides->c;  // corner i between sides i-1 and i, i.e. at q[i]
+  std::array<double, 4> csig = sides->csig;
   // Order with a positive shoelace area (P1 -> P2 -> P3 -> P4 runs that way in image coordinates).
   double area2 = 0;
   for (int i = 0; i < 4; ++i) area2 += c[i].x() * c[(i + 1) % 4].y() - c[(i + 1) % 4].x() * c[i].y();

@@ -120,6 +120,45 @@ struct FrameFit {
 std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& camera, const RingCandidate& ring,
                                    const Options& options, std::string* why_not);
 
+// The frame's sides measured about a quad q (image px, in order around the frame): sub-pixel points
+// of each side's outer edge (ink inside, paper outside), robust lines in undistorted pixels, and the
+// corners c[i] between sides i-1 and i (at q[i]). `predicted`: q is a prediction (a wider search).
+struct Sides {
+  std::array<Eigen::Vector2d, 4> c{};  // undistorted pixels
+  std::array<double, 4> csig{};
+  double line_rms_px = 0;
+  int edge_points = 0;
+};
+std::optional<Sides> fit_sides(const cv::Mat& gray, const camera::Camera& camera, const std::array<Eigen::Vector2d, 4>& q,
+                               bool predicted, double expected_side, double ink, double paper, const marker::Geometry& g,
+                               std::string* why_not);
+
+// ---- close up: the frame found by its outline where the ring runs out of view (closeup.cpp)
+// Dark convex quadrilaterals of side min_side_px or more, fully in the image (outer boundaries of
+// the dark components of a coarse pyramid level), largest first: the frame's outline candidates.
+std::vector<std::array<Eigen::Vector2d, 4>> frame_outlines(const cv::Mat& gray, double min_side_px, int max_count);
+// The frame measured about such an outline: corners in cyclic order with a positive shoelace area
+// (P1..P4 up to a quarter turn: the labels come from the code's read), the ink and paper levels of
+// the landmark from the pixels inside it.
+struct OutlineFrame {
+  FrameFit frame;
+  double ink = 0, paper = 0;
+};
+std::optional<OutlineFrame> frame_from_outline(const cv::Mat& gray, const camera::Camera& camera,
+                                               const std::array<Eigen::Vector2d, 4>& outline, const marker::Geometry& g,
+                                               std::string* why_not);
+
+// The ring's edges where they are in view, measured about their places under the corners'
+// homography H: sub-pixel edge points of the outer edge (dark inside) and the inner edge (dark
+// outside, the notch's arc left out), each kept as the inliers of a robust ellipse fit. For the
+// joint pose of a landmark found close up.
+struct RingEdges {
+  std::vector<Eigen::Vector2d> outer, inner;
+  double rms_px = 0;  // the outer fit's
+};
+RingEdges ring_edges_from_homography(const cv::Mat& gray, const Eigen::Matrix3d& H, const marker::Geometry& g, double ink,
+                                     double paper);
+
 // Homography mapping {o} plane points (x, y, 1) (metres) to undistorted pixels, from the 4 corners.
 Eigen::Matrix3d corner_homography(const std::array<Eigen::Vector2d, 4>& corners_undistorted,
                                   const marker::Geometry& geometry);

@@ -612,10 +612,12 @@ TEST(Detect, AtArmsLengthNoFinderPatternPassesAsALandmark) {
 // The same at steep angles and any roll (0.35-0.5 m, yaw 15 and 60 deg, offset in the view, blur
 // 0-1 px, noise 0-4): there the finder pattern's frame step fails too, and it would be reported at
 // the rings' stage, 4-8 m away. Its outer edge is a rounded square, not an ellipse: the 4-fold
-// residual test drops most of them (docs/detect.md). Measured on these 96 views: 5 phantoms left, all
-// at yaw 60 and 0.35-0.45 m, where the finder pattern is a blurred trapezoid whose 4-fold residual
-// (0.28-0.35 px) is a true ring's (at most 0.29 px); 12 without the test. The landmark itself is
-// found in 36 (its ring mostly out of view: docs/detect.md), as often as without the test.
+// residual test drops most of them (docs/detect.md), and where the landmark is then found close up
+// by its frame's outline, what lies inside its disc is dropped too. Measured on these 96 views: 2
+// phantoms left, at yaw 60 and 0.35 m, where the finder pattern is a blurred trapezoid whose 4-fold
+// residual (0.28-0.35 px) is a true ring's (at most 0.29 px) and a frame corner is out of view; 5 with
+// the 4-fold test alone, 12 with neither. The landmark itself is found in 73 (36 without the
+// close-up step: its ring is mostly out of view).
 TEST(Detect, CloseUpAtSteepAnglesFinderPatternsRarelyPassAsRings) {
   Scene s;
   int phantoms = 0, found = 0;
@@ -637,8 +639,51 @@ TEST(Detect, CloseUpAtSteepAnglesFinderPatternsRarelyPassAsRings) {
           EXPECT_EQ(yaw, 60.0) << dist << " m, view " << i << ": a finder pattern at " << lm.range_m << " m";
         }
       }
-  EXPECT_LE(phantoms, 6);
-  EXPECT_GE(found, 34) << "the landmark itself, of 96 views";
+  EXPECT_LE(phantoms, 3);
+  EXPECT_GE(found, 70) << "the landmark itself, of 96 views";
+}
+
+// Close up (0.36-0.5 m) the ring runs out of the view while the frame and code are large and clear:
+// the frame is found by its own outline, labelled by the code's read, and posed from its corners
+// (docs/detect.md, "Close up"). Every view whose frame is in the image must give the landmark,
+// decoded, with its corners and pose. Measured: 29 views, all found; with Options::close_up off 16
+// (where the ring's hole still fits the view, by the ring step).
+TEST(Detect, CloseUpTheFrameIsFoundByItsOutlineWhenTheRingIsOutOfView) {
+  Scene s;
+  qrl::detect::Options off;
+  off.close_up = false;
+  int views = 0, found = 0, found_without = 0;
+  for (double dist : {0.36, 0.42, 0.48})
+    for (double yaw : {0.0, 25.0, 50.0})
+      for (int i = 0; i < 4; ++i) {
+        qrl::imaging::RenderOptions opt = i % 2 ? close_view_options(500 + i, 60 + i) : qrl::imaging::RenderOptions{};
+        opt.defocus_sigma_px = 0.4 * i;
+        opt.noise_sigma = 2 * i;
+        opt.seed = 60 + i;
+        const auto r = s.render(dist, yaw, opt, i - 2, 40.0 * i - 60, Eigen::Vector2d(15 * i - 20, 10 - 8 * i));
+        // (The ring's 0.28 m span is 500 px or more here: never all in the 480 rows.)
+        bool in_view = true;
+        for (const auto& c : r.truth[0].corners_px) in_view = in_view && s.cam.is_inside(c, 2);
+        if (!in_view) continue;
+        ++views;
+        const auto d = qrl::detect::detect(r.image, s.cam);
+        const auto without = qrl::detect::detect(r.image, s.cam, off);
+        found_without += std::any_of(without.landmarks.begin(), without.landmarks.end(),
+                                     [](const auto& l) { return l.stage != qrl::detect::Stage::Rings; });
+        ASSERT_EQ(d.landmarks.size(), 1u) << dist << " m, yaw " << yaw << ", view " << i;
+        const auto& lm = d.landmarks[0];
+        EXPECT_EQ(lm.stage, qrl::detect::Stage::Decoded) << dist << " m, yaw " << yaw << ": " << lm.read_error;
+        EXPECT_EQ(lm.payload_text, kObject);
+        EXPECT_LT(max_corner_error(lm, r.truth[0]), 0.3) << dist << " m, yaw " << yaw << ", view " << i;
+        ASSERT_TRUE(lm.pose.has_value());
+        EXPECT_LT(qrl::rad2deg(qrl::pose::rotation_error(lm.pose->best.cam_T_landmark, r.truth[0].cam_T_landmark)), 0.2)
+            << dist << " m, yaw " << yaw << ", view " << i;
+        EXPECT_LT((lm.pose->best.cam_T_landmark.translation() - r.truth[0].cam_T_landmark.translation()).norm(), 0.002);
+        found += lm.stage == qrl::detect::Stage::Decoded;
+      }
+  EXPECT_GE(views, 20);
+  EXPECT_EQ(found, views);
+  EXPECT_LT(found_without, views);
 }
 
 // Frame 871 of `qrlandmark eval video` (2 m, yaw 12 deg, pitch 4 deg, clutter, colour, defocus 0.6 px,
