@@ -24,12 +24,6 @@ constexpr double kMinSideRatio = 0.3;
 // A quad's corners this far (px, full resolution) inside the image: its sides must be measurable.
 constexpr double kBorderPx = 4.0;
 
-double shoelace2(const std::array<Eigen::Vector2d, 4>& q) {
-  double a = 0;
-  for (int i = 0; i < 4; ++i) a += q[i].x() * q[(i + 1) % 4].y() - q[(i + 1) % 4].x() * q[i].y();
-  return a;
-}
-
 }  // namespace
 
 std::vector<std::array<Eigen::Vector2d, 4>> frame_outlines(const cv::Mat& gray, double min_side_px, int max_count) {
@@ -102,7 +96,7 @@ std::optional<OutlineFrame> frame_from_outline(const cv::Mat& gray, const camera
     return std::nullopt;
   };
   std::array<Eigen::Vector2d, 4> q = outline;
-  if (shoelace2(q) < 0) std::reverse(q.begin(), q.end());
+  if (shoelace_area2(q) < 0) std::reverse(q.begin(), q.end());
   // Ink and paper: the darkest and lightest tenth of the pixels inside the outline (the stroke and
   // the code's dark modules, the quiet zone and the light modules).
   std::vector<cv::Point> poly;
@@ -146,7 +140,7 @@ std::optional<OutlineFrame> frame_from_outline(const cv::Mat& gray, const camera
   out.frame.corner_sigma_px = sides->csig;
   out.frame.line_rms_px = sides->line_rms_px;
   out.frame.edge_points = sides->edge_points;
-  if (shoelace2(out.frame.corners_undistorted) <= 0) return fail("close up: the sides' corners are not a front view");
+  if (shoelace_area2(out.frame.corners_undistorted) <= 0) return fail("close up: the sides' corners are not a front view");
   for (int k = 0; k < 4; ++k) {
     out.frame.corners_px[k] = cam.has_distortion() ? cam.to_pixel(cam.distort(cam.to_normalised(sides->c[k]))) : sides->c[k];
   }

@@ -53,6 +53,89 @@ cv::Mat undistorted_image(const cv::Mat& gray, const camera::Camera& cam) {
   return out;
 }
 
+// The frame with its labels turned by k quarter turns (P1 takes P(1+k)'s corner, and so on).
+internal::FrameFit turned_labels(const internal::FrameFit& f, int k) {
+  internal::FrameFit turned = f;
+  for (int i = 0; i < 4; ++i) {
+    turned.corners_px[i] = f.corners_px[(i + k) % 4];
+    turned.corners_undistorted[i] = f.corners_undistorted[(i + k) % 4];
+    turned.corner_sigma_px[i] = f.corner_sigma_px[(i + k) % 4];
+  }
+  return turned;
+}
+
+// A refined branch as the pose stage's solution.
+pose::Solution refined_solution(const pose::PlaneObservations& obs, const Eigen::Isometry3d& T, double chi2, int iterations) {
+  pose::Solution sol;
+  sol.cam_T_landmark = T;
+  sol.rms_error_px = pose::rms_reprojection_error(obs, T);
+  sol.chi2 = chi2;
+  sol.iterations = iterations;
+  sol.termination = pose::Termination::Cost;
+  return sol;
+}
+
+// The winning branch as est's pose, the other as its alternative unless it converged onto the same
+// pose, with its posterior probability from the chi-square difference (equal priors); `ambiguous`
+// says whether that probability exceeds the limit. Returns whether the alternative was kept.
+bool choose_branch(pose::PoseEstimate& est, const pose::Solution& win, const Eigen::Matrix<double, 6, 6>& covariance,
+                   const std::optional<pose::Solution>& lose, double max_alternative_probability, bool& ambiguous) {
+  est.best = win;
+  est.covariance = covariance;
+  if (lose && pose::rotation_error(lose->cam_T_landmark, win.cam_T_landmark) > 1e-3) {
+    est.alternative = *lose;
+    const double evidence = lose->chi2 - win.chi2;
+    est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, est.alternative->rms_error_px);
+    est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * evidence));
+    ambiguous = est.alternative_probability > max_alternative_probability;
+    return true;
+  }
+  est.alternative.reset();
+  est.alternative_probability = 0;
+  est.ambiguity_ratio = 0;
+  ambiguous = false;
+  return false;
+}
+
+// The joint refinements of the two branches (jb from est's best, ja from its alternative): the lower
+// chi2 as est's pose (choose_branch), with the ring's edges' rms under each branch in lm.
+void choose_joint(pose::PoseEstimate& est, const pose::PlaneObservations& obs, const internal::JointResult& jb,
+                  const internal::JointResult& ja, double max_alternative_probability, Landmark& lm, bool& ambiguous) {
+  if (!jb.ok && !ja.ok) return;
+  const bool take_alt = ja.ok && (!jb.ok || ja.chi2 < jb.chi2);
+  const internal::JointResult& win = take_alt ? ja : jb;
+  const internal::JointResult& lose = take_alt ? jb : ja;
+  std::optional<pose::Solution> other;
+  if (lose.ok) other = refined_solution(obs, lose.cam_T_landmark, lose.chi2, lose.iterations);
+  lm.ring_rms_best_px = win.ring_rms_px;
+  if (choose_branch(est, refined_solution(obs, win.cam_T_landmark, win.chi2, win.iterations), win.covariance, other,
+                    max_alternative_probability, ambiguous)) {
+    lm.ring_rms_alternative_px = lose.ring_rms_px;
+  }
+}
+
+// The corners the pose projects to (step 3 reports these: the pose uses the ring's edges too).
+void corners_from_pose(Landmark& lm, const camera::Camera& camera, const std::array<Eigen::Vector3d, 4>& P,
+                       const Eigen::Isometry3d& cam_T_landmark) {
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector3d pc = cam_T_landmark * P[i];
+    if (pc.z() > 0) lm.corners_px[i] = camera.project(pc);
+  }
+}
+
+// A read's text and, when it parses, its payload (the landmark is then decoded).
+void take_read(Landmark& lm, const internal::ReadResult& rr) {
+  lm.payload_text = rr.text;
+  lm.qr_version = rr.version;
+  auto parsed = payload::parse(rr.text);
+  if (parsed) {
+    lm.fields = *parsed.value;
+    lm.stage = Stage::Decoded;
+  } else {
+    lm.read_error = "payload: " + parsed.error.to_string();
+  }
+}
+
 // Whether p lies inside the convex quad q (either orientation).
 bool inside_quad(const std::array<Eigen::Vector2d, 4>& q, const Eigen::Vector2d& p) {
   int pos = 0, neg = 0;
@@ -122,12 +205,7 @@ void close_up(const cv::Mat& gray, const camera::Camera& camera, const camera::C
     std::optional<internal::ReadResult> read;
     internal::FrameFit frame = found->frame;
     for (int k = 0; k < 4 && !read; ++k) {
-      internal::FrameFit turned = found->frame;
-      for (int i = 0; i < 4; ++i) {
-        turned.corners_px[i] = found->frame.corners_px[(i + k) % 4];
-        turned.corners_undistorted[i] = found->frame.corners_undistorted[(i + k) % 4];
-        turned.corner_sigma_px[i] = found->frame.corner_sigma_px[(i + k) % 4];
-      }
+      const internal::FrameFit turned = turned_labels(found->frame, k);
       internal::ReadResult rr = internal::read_qr(gray, pinhole, internal::corner_homography(turned.corners_undistorted, g),
                                                   ring, read_options, blur);
       if (!rr.text.empty()) {
@@ -174,35 +252,7 @@ void close_up(const cv::Mat& gray, const camera::Camera& camera, const camera::C
       const internal::JointResult jb = internal::refine_joint(jin, est.best.cam_T_landmark);
       internal::JointResult ja;
       if (est.alternative) ja = internal::refine_joint(jin, est.alternative->cam_T_landmark);
-      if (jb.ok || ja.ok) {
-        const bool take_alt = ja.ok && (!jb.ok || ja.chi2 < jb.chi2);
-        const internal::JointResult& win = take_alt ? ja : jb;
-        const internal::JointResult& lose = take_alt ? jb : ja;
-        est.best.cam_T_landmark = win.cam_T_landmark;
-        est.best.rms_error_px = pose::rms_reprojection_error(obs, win.cam_T_landmark);
-        est.best.chi2 = win.chi2;
-        est.best.iterations = win.iterations;
-        est.best.termination = pose::Termination::Cost;
-        est.covariance = win.covariance;
-        lm.ring_rms_best_px = win.ring_rms_px;
-        if (lose.ok && pose::rotation_error(lose.cam_T_landmark, win.cam_T_landmark) > 1e-3) {
-          pose::Solution other;
-          other.cam_T_landmark = lose.cam_T_landmark;
-          other.rms_error_px = pose::rms_reprojection_error(obs, lose.cam_T_landmark);
-          other.chi2 = lose.chi2;
-          other.iterations = lose.iterations;
-          other.termination = pose::Termination::Cost;
-          est.alternative = other;
-          est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, other.rms_error_px);
-          est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * (lose.chi2 - win.chi2)));
-          lm.ring_rms_alternative_px = lose.ring_rms_px;
-        } else {
-          est.alternative.reset();
-          est.alternative_probability = 0;
-          est.ambiguity_ratio = 0;
-        }
-        est.ambiguous = est.alternative_probability > ropt.max_alternative_probability;
-      }
+      choose_joint(est, obs, jb, ja, ropt.max_alternative_probability, lm, est.ambiguous);
     }
     out.timing.pose += ms_since(t);
     const Eigen::Vector3d c = H * Eigen::Vector3d(0, 0, 1);
@@ -213,28 +263,14 @@ void close_up(const cv::Mat& gray, const camera::Camera& camera, const camera::C
       lm.range_m = tr.norm();
       lm.bearing = tr.normalized();
       centre_undistorted = pinhole.project(tr);
-      // The corners of the refined pose, as step 3 reports them: they use the ring's edges too.
-      for (int i = 0; i < 4; ++i) {
-        const Eigen::Vector3d pc = est.best.cam_T_landmark * P[i];
-        if (pc.z() > 0) lm.corners_px[i] = camera.project(pc);
-      }
+      corners_from_pose(lm, camera, P, est.best.cam_T_landmark);
       lm.pose = est;
     } else {
       lm.range_m = 0;
       lm.bearing = pinhole.unproject(centre_undistorted);
     }
     lm.ring_center_px = camera.to_pixel(camera.distort(camera.to_normalised(centre_undistorted)));
-    if (options.decode) {
-      lm.payload_text = read->text;
-      lm.qr_version = read->version;
-      auto parsed = payload::parse(read->text);
-      if (parsed) {
-        lm.fields = *parsed.value;
-        lm.stage = Stage::Decoded;
-      } else {
-        lm.read_error = "payload: " + parsed.error.to_string();
-      }
-    }
+    if (options.decode) take_read(lm, *read);
     // What the ring step reported inside this landmark's disc, at the rings' stage, is part of it.
     const Eigen::Matrix3d Hinv = H.inverse();
     std::erase_if(out.landmarks, [&](const Landmark& l) {
@@ -368,13 +404,8 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       // (Read for the labels also when the caller does not want the text, decode = false: a pose
       // from unconfirmed labels can be a quarter turn off. The text is then not reported.)
       t = Clock::now();
-      internal::FrameFit turned = *frame;
       for (int k = 0; k < 4 && !early_read; ++k) {
-        for (int i = 0; i < 4; ++i) {
-          turned.corners_px[i] = frame->corners_px[(i + k) % 4];
-          turned.corners_undistorted[i] = frame->corners_undistorted[(i + k) % 4];
-          turned.corner_sigma_px[i] = frame->corner_sigma_px[(i + k) % 4];
-        }
+        const internal::FrameFit turned = turned_labels(*frame, k);
         const Eigen::Matrix3d Hk = internal::corner_homography(turned.corners_undistorted, g);
         internal::ReadResult rr = internal::read_qr(gray, pinhole, Hk, ring, options, blur);
         if (!rr.text.empty()) {
@@ -426,47 +457,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       internal::JointResult jb = internal::refine_joint(jin, est.best.cam_T_landmark);
       internal::JointResult ja;
       if (est.alternative) ja = internal::refine_joint(jin, est.alternative->cam_T_landmark);
-      // A refined branch as the pose stage's solution.
-      auto solution = [&](const Eigen::Isometry3d& T, double chi2, int iterations) {
-        pose::Solution sol;
-        sol.cam_T_landmark = T;
-        sol.rms_error_px = pose::rms_reprojection_error(obs, T);
-        sol.chi2 = chi2;
-        sol.iterations = iterations;
-        sol.termination = pose::Termination::Cost;
-        return sol;
-      };
-      // The winning branch as the pose, the other as the alternative unless it converged onto the
-      // same pose, with its posterior probability from the chi-square difference (equal priors).
-      // Returns whether the alternative was kept.
-      auto choose = [&](const pose::Solution& win, const Eigen::Matrix<double, 6, 6>& covariance,
-                        const std::optional<pose::Solution>& lose) {
-        est.best = win;
-        est.covariance = covariance;
-        if (lose && pose::rotation_error(lose->cam_T_landmark, win.cam_T_landmark) > 1e-3) {
-          est.alternative = *lose;
-          const double evidence = lose->chi2 - win.chi2;
-          est.ambiguity_ratio = est.best.rms_error_px / std::max(1e-12, est.alternative->rms_error_px);
-          est.alternative_probability = 1.0 / (1.0 + std::exp(0.5 * evidence));
-          lm.ambiguous = est.alternative_probability > ropt.max_alternative_probability;
-          return true;
-        }
-        est.alternative.reset();
-        est.alternative_probability = 0;
-        est.ambiguity_ratio = 0;
-        lm.ambiguous = false;
-        return false;
-      };
-      if (jb.ok || ja.ok) {
-        const bool take_alt = ja.ok && (!jb.ok || ja.chi2 < jb.chi2);
-        const internal::JointResult& win = take_alt ? ja : jb;
-        const internal::JointResult& lose = take_alt ? jb : ja;
-        std::optional<pose::Solution> other;
-        if (lose.ok) other = solution(lose.cam_T_landmark, lose.chi2, lose.iterations);
-        lm.ring_rms_best_px = win.ring_rms_px;
-        if (choose(solution(win.cam_T_landmark, win.chi2, win.iterations), win.covariance, other))
-          lm.ring_rms_alternative_px = lose.ring_rms_px;
-      }
+      choose_joint(est, obs, jb, ja, ropt.max_alternative_probability, lm, lm.ambiguous);
       // Then the pixels of the printed disc instead of its edge points (photometric.cpp): the blur
       // bends every edge's profile by the next edge's, and far away these biases are as large as
       // what tells the branches apart.
@@ -550,17 +541,15 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
           // Both costs in units of the winner's noise variance.
           const double unit = std::max(1e-12, win.noise_variance);
           std::optional<pose::Solution> other;
-          if (lose.ok) other = solution(lose.cam_T_landmark, lose.cost / unit, lose.iterations);
-          choose(solution(win.cam_T_landmark, win.cost / unit, win.iterations), win.covariance, other);
+          if (lose.ok) other = refined_solution(obs, lose.cam_T_landmark, lose.cost / unit, lose.iterations);
+          choose_branch(est, refined_solution(obs, win.cam_T_landmark, win.cost / unit, win.iterations), win.covariance,
+                        other, ropt.max_alternative_probability, lm.ambiguous);
           lm.photometric = true;
         }
       }
       est.ambiguous = lm.ambiguous;
       // Report the corners of the refined pose: they use every edge point of the landmark.
-      for (int i = 0; i < 4; ++i) {
-        const Eigen::Vector3d pc = est.best.cam_T_landmark * P[i];
-        if (pc.z() > 0) lm.corners_px[i] = camera.project(pc);
-      }
+      corners_from_pose(lm, camera, P, est.best.cam_T_landmark);
       lm.ring_center_px = camera.project(est.best.cam_T_landmark.translation());
       lm.pose = est;
     }
@@ -572,15 +561,7 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       const Eigen::Matrix3d H = internal::corner_homography(frame->corners_undistorted, g);
       internal::ReadResult rr = early_read ? std::move(*early_read) : internal::read_qr(gray, pinhole, H, ring, options, blur);
       if (!rr.text.empty()) {
-        lm.payload_text = rr.text;
-        lm.qr_version = rr.version;
-        auto parsed = payload::parse(rr.text);
-        if (parsed) {
-          lm.fields = *parsed.value;
-          lm.stage = Stage::Decoded;
-        } else {
-          lm.read_error = "payload: " + parsed.error.to_string();
-        }
+        take_read(lm, rr);
       } else {
         lm.read_error = rr.error;
       }

@@ -271,6 +271,12 @@ std::array<Eigen::Vector2d, 4> predict_quad(const RingCandidate& ring, const Not
 
 }  // namespace
 
+double shoelace_area2(const std::array<Eigen::Vector2d, 4>& q) {
+  double a = 0;
+  for (int i = 0; i < 4; ++i) a += q[i].x() * q[(i + 1) % 4].y() - q[(i + 1) % 4].x() * q[i].y();
+  return a;
+}
+
 Eigen::Matrix3d corner_homography(const std::array<Eigen::Vector2d, 4>& img, const marker::Geometry& geometry) {
   const auto P = geometry.corners();
   Eigen::Matrix<double, 8, 8> A;
@@ -398,9 +404,7 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
   std::array<Eigen::Vector2d, 4> c = sides->c;  // corner i between sides i-1 and i, i.e. at q[i]
   std::array<double, 4> csig = sides->csig;
   // Order with a positive shoelace area (P1 -> P2 -> P3 -> P4 runs that way in image coordinates).
-  double area2 = 0;
-  for (int i = 0; i < 4; ++i) area2 += c[i].x() * c[(i + 1) % 4].y() - c[(i + 1) % 4].x() * c[i].y();
-  if (area2 < 0) {
+  if (shoelace_area2(c) < 0) {
     std::reverse(c.begin(), c.end());
     std::reverse(csig.begin(), csig.end());
   }

@@ -159,6 +159,10 @@ struct RingEdges {
 RingEdges ring_edges_from_homography(const cv::Mat& gray, const Eigen::Matrix3d& H, const marker::Geometry& g, double ink,
                                      double paper);
 
+// Twice the signed (shoelace) area of the quad q: positive when q runs P1 -> P4 as a front view does
+// in image coordinates.
+double shoelace_area2(const std::array<Eigen::Vector2d, 4>& q);
+
 // Homography mapping {o} plane points (x, y, 1) (metres) to undistorted pixels, from the 4 corners.
 Eigen::Matrix3d corner_homography(const std::array<Eigen::Vector2d, 4>& corners_undistorted,
                                   const marker::Geometry& geometry);
