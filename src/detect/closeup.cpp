@@ -141,9 +141,7 @@ std::optional<OutlineFrame> frame_from_outline(const cv::Mat& gray, const camera
   out.frame.line_rms_px = sides->line_rms_px;
   out.frame.edge_points = sides->edge_points;
   if (shoelace_area2(out.frame.corners_undistorted) <= 0) return fail("close up: the sides' corners are not a front view");
-  for (int k = 0; k < 4; ++k) {
-    out.frame.corners_px[k] = cam.has_distortion() ? cam.to_pixel(cam.distort(cam.to_normalised(sides->c[k]))) : sides->c[k];
-  }
+  for (int k = 0; k < 4; ++k) out.frame.corners_px[k] = to_image(cam, sides->c[k]);
   return out;
 }
 

@@ -97,14 +97,6 @@ std::optional<Eigen::Vector2d> intersect(const Line& a, const Line& b) {
   return A.inverse() * Eigen::Vector2d(a.d, b.d);
 }
 
-Eigen::Vector2d to_image(const camera::Camera& cam, const Eigen::Vector2d& undist) {
-  if (!cam.has_distortion()) return undist;
-  return cam.to_pixel(cam.distort(cam.to_normalised(undist)));
-}
-Eigen::Vector2d to_undistorted(const camera::Camera& cam, const Eigen::Vector2d& px) {
-  if (!cam.has_distortion()) return px;
-  return cam.undistort_pixel(px).point;
-}
 
 // The frame's outline from a threshold between the ring's ink and paper levels: the dark component
 // around the centre inside the ring's inner edge, its convex hull reduced to 4 vertices.
@@ -270,6 +262,15 @@ std::array<Eigen::Vector2d, 4> predict_quad(const RingCandidate& ring, const Not
 }
 
 }  // namespace
+
+Eigen::Vector2d to_image(const camera::Camera& cam, const Eigen::Vector2d& undist) {
+  if (!cam.has_distortion()) return undist;
+  return cam.to_pixel(cam.distort(cam.to_normalised(undist)));
+}
+Eigen::Vector2d to_undistorted(const camera::Camera& cam, const Eigen::Vector2d& px) {
+  if (!cam.has_distortion()) return px;
+  return cam.undistort_pixel(px).point;
+}
 
 double shoelace_area2(const std::array<Eigen::Vector2d, 4>& q) {
   double a = 0;

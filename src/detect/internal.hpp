@@ -120,6 +120,10 @@ struct FrameFit {
 std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& camera, const RingCandidate& ring,
                                    const Options& options, std::string* why_not);
 
+// Between image pixels and undistorted (pinhole) pixels under cam; the identity without distortion.
+Eigen::Vector2d to_image(const camera::Camera& cam, const Eigen::Vector2d& undistorted_px);
+Eigen::Vector2d to_undistorted(const camera::Camera& cam, const Eigen::Vector2d& image_px);
+
 // The frame's sides measured about a quad q (image px, in order around the frame): sub-pixel points
 // of each side's outer edge (ink inside, paper outside), robust lines in undistorted pixels, and the
 // corners c[i] between sides i-1 and i (at q[i]). `predicted`: q is a prediction (a wider search).
