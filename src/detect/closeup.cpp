@@ -145,6 +145,13 @@ std::optional<OutlineFrame> frame_from_outline(const cv::Mat& gray, const camera
   return out;
 }
 
+namespace {
+// The least width of the margin beyond the ring's outer edge, foreshortened along the search, for
+// an outer edge point to be used: the paper's own edge then lies beyond the search window and 4
+// footprints of a 2 px blur away.
+constexpr double kMinMarginPx = 8.0;
+}  // namespace
+
 RingEdges ring_edges_from_homography(const cv::Mat& gray, const Eigen::Matrix3d& H, const marker::Geometry& g, double ink,
                                      double paper) {
   RingEdges out;
@@ -174,6 +181,15 @@ RingEdges ring_edges_from_homography(const cv::Mat& gray, const Eigen::Matrix3d&
       if (!in_image(gray, *p - search * nrm) || !in_image(gray, *p + search * nrm)) continue;
       const auto hit = find_edge(gray, *p, nrm, -search, search, 0.25);
       if (!hit || hit->strength < 0.1 * (paper - ink)) continue;
+      if (which == 0) {
+        // Outward of the outer edge lies only the margin, then whatever is behind the paper. Where
+        // the margin is foreshortened to a few pixels, that next edge's blurred slope reaches this
+        // one's profile and moves its centroid inward (0.03-0.15 px at 0.4 m and yaw 70 with 1 px
+        // of blur, on hundreds of points). A level crossing between levels read next to the edge
+        // moved as much (the margin's level is itself pulled down), so such points are left out.
+        const auto p_margin = image_of((R + g.s(g.margin)) * std::cos(a), (R + g.s(g.margin)) * std::sin(a));
+        if (!p_margin || (*p_margin - *p).norm() < kMinMarginPx) continue;
+      }
       pts.push_back(*p + hit->s * nrm);
     }
     if (pts.size() < 12) continue;
