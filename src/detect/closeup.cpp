@@ -174,13 +174,6 @@ RingEdges ring_edges_from_homography(const cv::Mat& gray, const Eigen::Matrix3d&
       const auto p = image_of(R * std::cos(a), R * std::sin(a));
       const auto p_out = image_of((R + 0.25 * (R_out - R_in)) * std::cos(a), (R + 0.25 * (R_out - R_in)) * std::sin(a));
       if (!p || !p_out) continue;
-      const double width_px = 4.0 * (*p_out - *p).norm();  // the ring band's width across here
-      Eigen::Vector2d nrm = (*p_out - *p).normalized();  // outward
-      if (which == 1) nrm = -nrm;                        // find_edge: dark to bright along nrm
-      const double search = std::max(1.5, 0.2 * width_px);
-      if (!in_image(gray, *p - search * nrm) || !in_image(gray, *p + search * nrm)) continue;
-      const auto hit = find_edge(gray, *p, nrm, -search, search, 0.25);
-      if (!hit || hit->strength < 0.1 * (paper - ink)) continue;
       if (which == 0) {
         // Outward of the outer edge lies only the margin, then whatever is behind the paper. Where
         // the margin is foreshortened to a few pixels, that next edge's blurred slope reaches this
@@ -190,6 +183,13 @@ RingEdges ring_edges_from_homography(const cv::Mat& gray, const Eigen::Matrix3d&
         const auto p_margin = image_of((R + g.s(g.margin)) * std::cos(a), (R + g.s(g.margin)) * std::sin(a));
         if (!p_margin || (*p_margin - *p).norm() < kMinMarginPx) continue;
       }
+      const double width_px = 4.0 * (*p_out - *p).norm();  // the ring band's width across here
+      Eigen::Vector2d nrm = (*p_out - *p).normalized();  // outward
+      if (which == 1) nrm = -nrm;                        // find_edge: dark to bright along nrm
+      const double search = std::max(1.5, 0.2 * width_px);
+      if (!in_image(gray, *p - search * nrm) || !in_image(gray, *p + search * nrm)) continue;
+      const auto hit = find_edge(gray, *p, nrm, -search, search, 0.25);
+      if (!hit || hit->strength < 0.1 * (paper - ink)) continue;
       pts.push_back(*p + hit->s * nrm);
     }
     if (pts.size() < 12) continue;

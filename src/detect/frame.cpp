@@ -97,7 +97,6 @@ std::optional<Eigen::Vector2d> intersect(const Line& a, const Line& b) {
   return A.inverse() * Eigen::Vector2d(a.d, b.d);
 }
 
-
 // The frame's outline from a threshold between the ring's ink and paper levels: the dark component
 // around the centre inside the ring's inner edge, its convex hull reduced to 4 vertices.
 std::optional<std::array<Eigen::Vector2d, 4>> outline_quad(const cv::Mat& gray, const RingCandidate& ring,
