@@ -68,8 +68,11 @@ double ellipse_distance(const Ellipse& e, const Eigen::Vector2d& p) {
   return (q - 1.0) * d.norm() / q;
 }
 
-std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n, double s0,
-                                 double s1, double step) {
+namespace {
+
+// find_edge's search over one window; `clipped`: the derivative's peak runs into the window's end.
+std::optional<EdgeHit> edge_in_window(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n, double s0,
+                                      double s1, double step, bool& clipped) {
   const int n_samples = static_cast<int>(std::floor((s1 - s0) / step)) + 1;
   if (n_samples < 5 || n_samples > 4096) return std::nullopt;
   double buf[4096];
@@ -105,7 +108,27 @@ std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, 
     sk += w * k;
   }
   const double offset = sw > 0 ? sk / sw - best : 0.0;
+  clipped = lo == h || hi == n_samples - h - 1;
   return EdgeHit{s0 + (best + offset) * step, best_d};
+}
+
+}  // namespace
+
+std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n, double s0,
+                                 double s1, double step) {
+  bool clipped = false;
+  auto hit = edge_in_window(gray, p, n, s0, s1, step, clipped);
+  if (!hit || !clipped) return hit;
+  // The edge at the window's end: its peak is cut off on one side and the centroid moves into the
+  // window (by up to 1.5 px on a sharp edge, where a guess is far off, e.g. the ring's inner edge
+  // from the outer ellipse shrunk at steep angles). Measured again in a window of the same size
+  // centred on it; that one is kept if it finds the same edge wholly inside (a far ring's edges are
+  // often clipped by their small windows and by the next edge: those keep the first measure).
+  const double half = 0.5 * (s1 - s0);
+  bool again = false;
+  auto re = edge_in_window(gray, p, n, hit->s - half, hit->s + half, step, again);
+  if (!re || again || std::abs(re->s - hit->s) > 2.0) return hit;
+  return re;
 }
 
 std::optional<double> level_crossing(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n,

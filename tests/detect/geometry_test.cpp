@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
@@ -119,6 +120,37 @@ TEST(LevelCrossing, StaysOnAnEdgeWhoseNeighbourIsAPixelAway) {
   // No crossing of a level that the profile never reaches.
   const cv::Mat flat(5, 40, CV_8UC1, cv::Scalar(100));
   EXPECT_FALSE(level_crossing(flat, {19.5, 2.0}, {1.0, 0.0}, 0.0, 1.0, 125.0).has_value());
+}
+
+// A sharp step, ink to paper, near the end of find_edge's window (as the ring's inner edge searched
+// from the outer ellipse shrunk, at steep angles): the derivative's peak is cut off by the window's
+// end, and its centroid moved into the window by up to 1.5 px before the hit was measured again in a
+// window centred on it.
+TEST(FindEdge, AnEdgeAtTheWindowsEndIsMeasuredWhole) {
+  constexpr double kInk = 30, kPaper = 220;
+  const auto render_row = [&](double edge) {
+    cv::Mat img(5, 60, CV_8UC1);
+    for (int x = 0; x < img.cols; ++x) {
+      const double paper = std::clamp(x + 0.5 - edge, 0.0, 1.0);  // share of [x - 0.5, x + 0.5] beyond the edge
+      img.col(x).setTo(cv::Scalar(std::lround(kInk + (kPaper - kInk) * paper)));
+    }
+    return img;
+  };
+  double worst = 0;
+  for (double at : {2.0, 2.4, 2.7, 2.9}) {  // the edge's place in the window [-3, 3]
+    for (int k = 0; k < 8; ++k) {
+      const double edge = 30.0 + k / 8.0;
+      const cv::Mat img = render_row(edge);
+      const Eigen::Vector2d p(edge - at, 2.0), n(1.0, 0.0);
+      const auto hit = find_edge(img, p, n, -3.0, 3.0, 0.5);
+      ASSERT_TRUE(hit.has_value()) << "edge at " << at;
+      worst = std::max(worst, std::abs(p.x() + hit->s - edge));
+    }
+  }
+  // Within the centroid's pixel-phase error of a sharp edge. Measured: worst 0.140 px (0.568 px
+  // before the second window).
+  std::printf("worst error %.3f px\n", worst);
+  EXPECT_LT(worst, 0.2);
 }
 
 // The image of the rings' centre under strong perspective: the ellipses' own centres are 0.8 px (3 m,
