@@ -32,8 +32,10 @@ struct Line {  // n . x = d, |n| = 1
   double var_offset_at(const Eigen::Vector2d& p) const {  // variance of the line's offset at p
     const Eigen::Vector2d t(-n.y(), n.x());
     const double s = t.dot(p - mean);
-    return rms * rms * (1.0 / std::max(1, count) + s * s / std::max(1e-9, spread));
+    return rms * rms * (1.0 / std::max(1, count) + s * s / std::max(1e-9, spread)) + common_var;
   }
+  // Variance of an offset shared by all the points (the levels fitted along a side by area placement).
+  double common_var = 0;
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
   double spread = 0;  // sum of squared positions along the line
   int count = 0;
@@ -329,21 +331,90 @@ std::optional<Sides> fit_sides(const cv::Mat& gray, const camera::Camera& cam, c
     const double side_stroke_px = (q[(i + 2) % 4] - b).norm() * g.frame_stroke / g.frame_side;
     const bool thin = thin_stroke && side_stroke_px >= kMinForeshortenedBandPx;
     std::vector<Eigen::Vector2d> pts, level_pts;
+    struct Hit {
+      Eigen::Vector2d p;
+      double f, s, sigma;
+    };
+    std::vector<Hit> hits;
     for (int j = 0; j < k; ++j) {
       const double f = 0.12 + 0.76 * (j + 0.5) / k;
       const Eigen::Vector2d p = a + f * (b - a);
       // Outward the paper is bright: a dark-to-bright edge along +n.
       auto hit = find_edge(gray, p, n, -search, search, 0.25);
       if (!hit || hit->strength < 0.1 * (paper - ink)) continue;
-      pts.push_back(to_undistorted(cam, p + hit->s * n));
+      // The edge's blur (px) from its steepest step, as a Gaussian's: contrast / (sigma sqrt(2 pi)).
+      hits.push_back({p, f, hit->s, (paper - ink) / (hit->strength * std::sqrt(2 * M_PI))});
       if (thin_stroke) {
         const auto x = thin ? level_crossing(gray, p, n, hit->s, 1.0, level) : std::nullopt;
         level_pts.push_back(to_undistorted(cam, p + (x ? *x : hit->s) * n));
       }
     }
+    // Sharp edges and a wide stroke: the edges by area, with the levels fitted along the side (a
+    // straight line in f, for uneven light) instead of each point's own, whose noise the window's
+    // half-width multiplies. The stroke across the side is the next side's extent across this one
+    // (the image quad is skewed under perspective, and the next side's length overstates it).
+    const Eigen::Vector2d next = q[(i + 2) % 4] - b;
+    const double across_px = std::abs(t.x() * next.y() - t.y() * next.x()) * g.frame_stroke / g.frame_side;
+    std::vector<AreaProfile> profiles;
+    if (hits.size() >= 6) {
+      std::vector<double> sigmas;
+      for (const Hit& h : hits) sigmas.push_back(h.sigma);
+      std::nth_element(sigmas.begin(), sigmas.begin() + static_cast<std::ptrdiff_t>(sigmas.size() / 2), sigmas.end());
+      const double sigma = sigmas[sigmas.size() / 2];
+      const double spread = kAreaEdgeSpreadPx + kAreaEdgeSpreadSigmas * sigma;
+      const double w = std::max(spread, kAreaEdgeMinHalfWidthPx);
+      const double lo_width = std::min(kAreaEdgeMaxLevelWidthPx, across_px - w - spread);
+      if (sigma <= kAreaEdgeMaxSigmaPx && lo_width >= 1.0) {
+        for (const Hit& h : hits) {
+          auto pr = area_profile(gray, h.p, n, h.s, w, lo_width, kAreaEdgeMaxLevelWidthPx);
+          if (!pr) {
+            profiles.clear();
+            break;
+          }
+          profiles.push_back(*pr);
+        }
+      }
+    }
+    std::optional<std::pair<Eigen::Vector2d, Eigen::Vector2d>> levels;  // lo, hi = x(0) + x(1) f
+    double common_var = 0;
+    if (!profiles.empty()) {
+      Eigen::MatrixXd A(hits.size(), 2);
+      Eigen::MatrixXd y(hits.size(), 2);
+      for (size_t m = 0; m < hits.size(); ++m) {
+        A.row(static_cast<Eigen::Index>(m)) << 1.0, hits[m].f - 0.5;
+        y.row(static_cast<Eigen::Index>(m)) << profiles[m].lo, profiles[m].hi;
+      }
+      const Eigen::MatrixXd x = A.colPivHouseholderQr().solve(y);
+      levels.emplace(Eigen::Vector2d(x(0, 0), x(1, 0)), Eigen::Vector2d(x(0, 1), x(1, 1)));
+      // The fitted levels' error is common to the side's points: it moves the line by w / contrast
+      // per grey level. Its variance at the side's ends (the corners), from the fit's residuals.
+      const Eigen::MatrixXd r = A * x - y;
+      const double m = static_cast<double>(hits.size());
+      const double su2 = A.col(1).squaredNorm();
+      const double level_var = r.squaredNorm() / std::max(1.0, m - 2) * (1.0 / m + 0.25 / std::max(1e-9, su2));
+      const double gain = profiles[0].half_width / std::max(1.0, paper - ink);
+      common_var = gain * gain * level_var;
+      // Sensor noise: where that shared error would exceed the centroid's pixel-phase error on a
+      // side (0.01-0.03 px on sharp edges), the centroids are kept.
+      if (common_var > kAreaEdgeMaxCommonSdPx * kAreaEdgeMaxCommonSdPx) {
+        levels.reset();
+        common_var = 0;
+      }
+    }
+    for (size_t m = 0; m < hits.size(); ++m) {
+      double s = hits[m].s;
+      if (levels) {
+        const double u = hits[m].f - 0.5;
+        const double lo = levels->first(0) + levels->first(1) * u, hi = levels->second(0) + levels->second(1) * u;
+        const double x = profiles[m].edge(lo, hi);
+        if (hi - lo >= 0.5 * (paper - ink) && std::abs(x - s) < 0.5 * profiles[m].half_width) s = x;
+      }
+      pts.push_back(to_undistorted(cam, hits[m].p + s * n));
+    }
     auto line = fit_line(pts);
     if (!line) return fail("frame: a side has too few edge points");
     lines[i] = *line;
+    lines[i].common_var = common_var;
     rms_sum += line->rms * line->rms;
     fit.edge_points += line->count;
     if (use_level_lines) {

@@ -131,6 +131,27 @@ std::optional<EdgeHit> find_edge(const cv::Mat& gray, const Eigen::Vector2d& p, 
   return re;
 }
 
+std::optional<AreaProfile> area_profile(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
+                                        double s, double half_width, double lo_width, double hi_width) {
+  constexpr double kStep = 0.125;
+  const int nw = std::max(1, static_cast<int>(std::lround(half_width / kStep)));
+  const int nlo = std::max(1, static_cast<int>(std::lround(lo_width / kStep)));
+  const int nhi = std::max(1, static_cast<int>(std::lround(hi_width / kStep)));
+  AreaProfile out;
+  out.s = s;
+  out.half_width = nw * kStep;
+  const auto at = [&](double u) { return sample(gray, p.x() + (s + u) * n.x(), p.y() + (s + u) * n.y()); };
+  // Midpoint sums: every sample stands for the 1/8 px about it.
+  for (int k = 0; k < 2 * nw; ++k) out.integral += at(-out.half_width + (k + 0.5) * kStep);
+  out.integral *= kStep;
+  for (int k = 0; k < nlo; ++k) out.lo += at(-out.half_width - (k + 0.5) * kStep);
+  for (int k = 0; k < nhi; ++k) out.hi += at(out.half_width + (k + 0.5) * kStep);
+  out.lo /= nlo;
+  out.hi /= nhi;
+  if (std::isnan(out.integral) || std::isnan(out.lo) || std::isnan(out.hi)) return std::nullopt;
+  return out;
+}
+
 std::optional<double> level_crossing(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
                                      double s_near, double half_width, double level) {
   constexpr double kStep = 0.125;

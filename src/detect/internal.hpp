@@ -85,6 +85,37 @@ inline constexpr double kMinForeshortenedBandPx = 0.7;
 std::optional<double> level_crossing(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
                                      double s_near, double half_width, double level);
 
+// An edge's profile for its position by area (the step with the same integral): about the estimate s
+// along p + s n, the integral over s +- half_width and the mean levels over lo_width beyond -half_width
+// (the dark side, lo) and hi_width beyond +half_width (hi), sampled every 1/8 px (the widths are
+// rounded to 1/8 px). Empty where a sample is outside the image.
+struct AreaProfile {
+  double s = 0, half_width = 0, integral = 0, lo = 0, hi = 0;
+  // The step's position for the levels lo, hi (the profile's own, or levels fitted along a side):
+  // exact at any pixel phase for a box-sampled, bilinearly interpolated edge whose profile is flat
+  // beyond +- half_width, where find_edge's centroid has a pixel-phase error of 0.07 px rms on a sharp
+  // edge (docs/detect.md, "edges by area").
+  double edge(double lo_level, double hi_level) const {
+    return s + (half_width * (lo_level + hi_level) - integral) / (hi_level - lo_level);
+  }
+};
+std::optional<AreaProfile> area_profile(const cv::Mat& gray, const Eigen::Vector2d& p, const Eigen::Vector2d& n,
+                                        double s, double half_width, double lo_width, double hi_width);
+// The frame's sides are placed by area where their edges are sharp, the blur estimated from the
+// edge's steepest step at most kAreaEdgeMaxSigmaPx (about 0.5 px of defocus; beyond it the centroid's
+// pixel-phase error is gone and the area's window only adds noise), and where the stroke across
+// the side leaves room: the half-width kAreaEdgeSpreadPx + kAreaEdgeSpreadSigmas x the blur (at least
+// kAreaEdgeMinHalfWidthPx), the dark level over 1 to kAreaEdgeMaxLevelWidthPx beyond it and the
+// stroke's inner edge as far again beyond the level; the bright level over kAreaEdgeMaxLevelWidthPx
+// (docs/detect.md, "edges by area").
+inline constexpr double kAreaEdgeMaxSigmaPx = 0.8;
+inline constexpr double kAreaEdgeSpreadPx = 1.5;
+inline constexpr double kAreaEdgeSpreadSigmas = 2.5;
+inline constexpr double kAreaEdgeMinHalfWidthPx = 2.5;
+inline constexpr double kAreaEdgeMaxLevelWidthPx = 3.0;
+// ... and where the error the fitted levels share along the side (noise) is at most this (px sd).
+inline constexpr double kAreaEdgeMaxCommonSdPx = 0.008;
+
 // ---- step 1: rings
 struct RingCandidate {
   Ellipse outer, inner;                       // refined on the full-resolution image

@@ -153,6 +153,56 @@ TEST(FindEdge, AnEdgeAtTheWindowsEndIsMeasuredWhole) {
   EXPECT_LT(worst, 0.2);
 }
 
+// The area locator against find_edge's centroid on sharp straight edges at every pixel phase and
+// orientation (pixels are exact area averages, 16 x 16 samples per pixel), as a side's line fit sees
+// them: each point's error averaged along 12 px of the edge. The centroid's error follows the pixel
+// phase, which changes slowly along a near-axis-aligned edge and does not average out; the area's
+// is nil on axis-aligned edges and averages out along slanted ones. The levels are the profiles' own.
+TEST(AreaProfile, PlacesASharpEdgeAtAnyPixelPhase) {
+  constexpr double kInk = 30, kPaper = 220;
+  double sc = 0, sa = 0;
+  int count = 0;
+  for (double deg : {0.0, 3.0, 7.0, 20.0, 33.0, 45.0}) {
+    const double th = deg * M_PI / 180;
+    const Eigen::Vector2d n(std::cos(th), std::sin(th)), t(-n.y(), n.x());
+    for (int k = 0; k < 8; ++k) {
+      const double d0 = 20.0 + k / 8.0;  // the edge: n . x = d0, paper beyond
+      cv::Mat img(40, 40, CV_8UC1);
+      for (int y = 0; y < img.rows; ++y)
+        for (int x = 0; x < img.cols; ++x) {
+          int paper = 0;
+          for (int j = 0; j < 16; ++j)
+            for (int i = 0; i < 16; ++i)
+              paper += n.dot(Eigen::Vector2d(x - 0.5 + (i + 0.5) / 16, y - 0.5 + (j + 0.5) / 16)) > d0;
+          img.at<uchar>(y, x) = static_cast<uchar>(std::lround(kInk + (kPaper - kInk) * paper / 256.0));
+        }
+      const Eigen::Vector2d foot = d0 * n + Eigen::Vector2d(20, 20) - n.dot(Eigen::Vector2d(20, 20)) * n;
+      double mc = 0, ma = 0;
+      constexpr int kAlong = 25;
+      for (int j = 0; j < kAlong; ++j) {
+        const Eigen::Vector2d p = foot + (-6.0 + 0.5 * j) * t;
+        const auto hit = find_edge(img, p, n, -3.0, 3.0, 0.25);
+        ASSERT_TRUE(hit.has_value());
+        const auto pr = area_profile(img, p, n, hit->s, 2.5, 1.0, 3.0);
+        ASSERT_TRUE(pr.has_value());
+        mc += hit->s / kAlong;
+        ma += pr->edge(pr->lo, pr->hi) / kAlong;
+      }
+      sc += mc * mc;
+      sa += ma * ma;
+      ++count;
+    }
+  }
+  const double rms_centroid = std::sqrt(sc / count), rms_area = std::sqrt(sa / count);
+  // Measured: centroid 0.0363 px, area 0.0053 px.
+  std::printf("line offset rms over phases and angles: centroid %.4f px, area %.4f px\n", rms_centroid, rms_area);
+  EXPECT_LT(rms_area, 0.01);
+  EXPECT_GT(rms_centroid, 3 * rms_area);
+  // Outside the image: no profile.
+  const cv::Mat small(10, 10, CV_8UC1, cv::Scalar(100));
+  EXPECT_FALSE(area_profile(small, {1.0, 5.0}, {1.0, 0.0}, 0.0, 2.5, 1.0, 1.0).has_value());
+}
+
 // The image of the rings' centre under strong perspective: the ellipses' own centres are 0.8 px (3 m,
 // 30 deg) to 15 px (0.7 m, 60 deg) off it. The pole of the vanishing line, computed in pixel
 // coordinates, was 1.6-2.8 px off at 3 m and failed its check at 0.7 m (the ellipse centre, 15 px
