@@ -61,7 +61,9 @@ class EllipseWalk {
 double ellipse_distance(const Ellipse& e, const Eigen::Vector2d& p);
 
 // Strongest dark-to-bright transition along p + s n for s in [s0, s1] (sampled every `step` px,
-// derivative over one pixel, parabolic peak). `strength` is the grey-level step per pixel.
+// derivative over one pixel, the centroid of its peak; a peak cut off by the window's end is
+// measured again in a window of the same size centred on it). `strength` is the grey-level step
+// per pixel.
 struct EdgeHit {
   double s = 0;
   double strength = 0;
