@@ -262,6 +262,61 @@ std::array<Eigen::Vector2d, 4> predict_quad(const RingCandidate& ring, const Not
   return q;
 }
 
+
+// An edge point of a frame side: where it was searched (p, at fraction f along the side) and the
+// edge's offset s along the side's outward normal.
+struct SideHit {
+  Eigen::Vector2d p;
+  double f, s;
+};
+
+// Sharp edges and a wide stroke: the side's edges by area (docs/detect.md, "Edges by area"), with
+// the levels fitted along the side (a straight line in f, for uneven light) instead of each point's
+// own, whose noise the window's half-width multiplies. `sigmas`: each hit's blur estimate;
+// `across_px`: the stroke across the side. Moves the hits' offsets where the rule allows and returns
+// the variance of the line offset the fitted levels share (0 where the centroids are kept).
+double place_by_area(const cv::Mat& gray, const Eigen::Vector2d& n, std::vector<SideHit>& hits,
+                     std::vector<double> sigmas, double across_px, double ink, double paper) {
+  if (hits.size() < 6) return 0;
+  std::nth_element(sigmas.begin(), sigmas.begin() + static_cast<std::ptrdiff_t>(sigmas.size() / 2), sigmas.end());
+  const double sigma = sigmas[sigmas.size() / 2];
+  const double spread = kAreaEdgeSpreadPx + kAreaEdgeSpreadSigmas * sigma;
+  const double w = std::max(spread, kAreaEdgeMinHalfWidthPx);
+  const double lo_width = std::min(kAreaEdgeMaxLevelWidthPx, across_px - w - spread);
+  if (sigma > kAreaEdgeMaxSigmaPx || lo_width < 1.0) return 0;
+  std::vector<AreaProfile> profiles;
+  for (const SideHit& h : hits) {
+    auto pr = area_profile(gray, h.p, n, h.s, w, lo_width, kAreaEdgeMaxLevelWidthPx);
+    if (!pr) return 0;
+    profiles.push_back(*pr);
+  }
+  const auto m = static_cast<Eigen::Index>(hits.size());
+  Eigen::MatrixXd A(m, 2), y(m, 2);  // levels lo, hi = x(0) + x(1) (f - 0.5)
+  for (Eigen::Index k = 0; k < m; ++k) {
+    A.row(k) << 1.0, hits[static_cast<size_t>(k)].f - 0.5;
+    y.row(k) << profiles[static_cast<size_t>(k)].lo, profiles[static_cast<size_t>(k)].hi;
+  }
+  const Eigen::MatrixXd x = A.colPivHouseholderQr().solve(y);
+  const Eigen::MatrixXd fitted = A * x;
+  // The fitted levels' error is common to the side's points: it moves the line by w / contrast per
+  // grey level. Its variance at the side's ends (the corners), from the fit's residuals.
+  const double count = static_cast<double>(m);
+  const double level_var = (fitted - y).squaredNorm() / std::max(1.0, count - 2) *
+                           (1.0 / count + 0.25 / std::max(1e-9, A.col(1).squaredNorm()));
+  const double gain = profiles[0].half_width / std::max(1.0, paper - ink);
+  const double common_var = gain * gain * level_var;
+  // Sensor noise: where that shared error would exceed the centroid's pixel-phase error on a side
+  // (0.01-0.03 px on sharp edges), the centroids are kept.
+  if (common_var > kAreaEdgeMaxCommonSdPx * kAreaEdgeMaxCommonSdPx) return 0;
+  for (Eigen::Index k = 0; k < m; ++k) {
+    SideHit& h = hits[static_cast<size_t>(k)];
+    const double lo = fitted(k, 0), hi = fitted(k, 1);
+    const double e = profiles[static_cast<size_t>(k)].edge(lo, hi);
+    if (hi - lo >= 0.5 * (paper - ink) && std::abs(e - h.s) < 0.5 * profiles[static_cast<size_t>(k)].half_width) h.s = e;
+  }
+  return common_var;
+}
+
 }  // namespace
 
 Eigen::Vector2d to_image(const camera::Camera& cam, const Eigen::Vector2d& undist) {
@@ -328,89 +383,32 @@ std::optional<Sides> fit_sides(const cv::Mat& gray, const camera::Camera& cam, c
     if (n.dot(0.5 * (a + b) - qc) < 0) n = -n;  // outward
     const int k = std::clamp(static_cast<int>(len / 1.0), 6, 80);
     // The stroke's width across this side, from the length of the sides next to it.
-    const double side_stroke_px = (q[(i + 2) % 4] - b).norm() * g.frame_stroke / g.frame_side;
+    const Eigen::Vector2d next = q[(i + 2) % 4] - b;
+    const double side_stroke_px = next.norm() * g.frame_stroke / g.frame_side;
     const bool thin = thin_stroke && side_stroke_px >= kMinForeshortenedBandPx;
     std::vector<Eigen::Vector2d> pts, level_pts;
-    struct Hit {
-      Eigen::Vector2d p;
-      double f, s, sigma;
-    };
-    std::vector<Hit> hits;
+    std::vector<SideHit> hits;
+    std::vector<double> sigmas;
     for (int j = 0; j < k; ++j) {
       const double f = 0.12 + 0.76 * (j + 0.5) / k;
       const Eigen::Vector2d p = a + f * (b - a);
       // Outward the paper is bright: a dark-to-bright edge along +n.
       auto hit = find_edge(gray, p, n, -search, search, 0.25);
       if (!hit || hit->strength < 0.1 * (paper - ink)) continue;
+      hits.push_back({p, f, hit->s});
       // The edge's blur (px) from its steepest step, as a Gaussian's: contrast / (sigma sqrt(2 pi)).
-      hits.push_back({p, f, hit->s, (paper - ink) / (hit->strength * std::sqrt(2 * M_PI))});
+      sigmas.push_back((paper - ink) / (hit->strength * std::sqrt(2 * M_PI)));
       if (thin_stroke) {
         const auto x = thin ? level_crossing(gray, p, n, hit->s, 1.0, level) : std::nullopt;
         level_pts.push_back(to_undistorted(cam, p + (x ? *x : hit->s) * n));
       }
     }
-    // Sharp edges and a wide stroke: the edges by area, with the levels fitted along the side (a
-    // straight line in f, for uneven light) instead of each point's own, whose noise the window's
-    // half-width multiplies. The stroke across the side is the next side's extent across this one
-    // (the image quad is skewed under perspective, and the next side's length overstates it).
-    const Eigen::Vector2d next = q[(i + 2) % 4] - b;
+    // The stroke across the side for the area placement: the next side's extent across this one (the
+    // image quad is skewed under perspective, and the next side's length overstates it; the thin
+    // rule above still uses the length).
     const double across_px = std::abs(t.x() * next.y() - t.y() * next.x()) * g.frame_stroke / g.frame_side;
-    std::vector<AreaProfile> profiles;
-    if (hits.size() >= 6) {
-      std::vector<double> sigmas;
-      for (const Hit& h : hits) sigmas.push_back(h.sigma);
-      std::nth_element(sigmas.begin(), sigmas.begin() + static_cast<std::ptrdiff_t>(sigmas.size() / 2), sigmas.end());
-      const double sigma = sigmas[sigmas.size() / 2];
-      const double spread = kAreaEdgeSpreadPx + kAreaEdgeSpreadSigmas * sigma;
-      const double w = std::max(spread, kAreaEdgeMinHalfWidthPx);
-      const double lo_width = std::min(kAreaEdgeMaxLevelWidthPx, across_px - w - spread);
-      if (sigma <= kAreaEdgeMaxSigmaPx && lo_width >= 1.0) {
-        for (const Hit& h : hits) {
-          auto pr = area_profile(gray, h.p, n, h.s, w, lo_width, kAreaEdgeMaxLevelWidthPx);
-          if (!pr) {
-            profiles.clear();
-            break;
-          }
-          profiles.push_back(*pr);
-        }
-      }
-    }
-    std::optional<std::pair<Eigen::Vector2d, Eigen::Vector2d>> levels;  // lo, hi = x(0) + x(1) f
-    double common_var = 0;
-    if (!profiles.empty()) {
-      Eigen::MatrixXd A(hits.size(), 2);
-      Eigen::MatrixXd y(hits.size(), 2);
-      for (size_t m = 0; m < hits.size(); ++m) {
-        A.row(static_cast<Eigen::Index>(m)) << 1.0, hits[m].f - 0.5;
-        y.row(static_cast<Eigen::Index>(m)) << profiles[m].lo, profiles[m].hi;
-      }
-      const Eigen::MatrixXd x = A.colPivHouseholderQr().solve(y);
-      levels.emplace(Eigen::Vector2d(x(0, 0), x(1, 0)), Eigen::Vector2d(x(0, 1), x(1, 1)));
-      // The fitted levels' error is common to the side's points: it moves the line by w / contrast
-      // per grey level. Its variance at the side's ends (the corners), from the fit's residuals.
-      const Eigen::MatrixXd r = A * x - y;
-      const double m = static_cast<double>(hits.size());
-      const double su2 = A.col(1).squaredNorm();
-      const double level_var = r.squaredNorm() / std::max(1.0, m - 2) * (1.0 / m + 0.25 / std::max(1e-9, su2));
-      const double gain = profiles[0].half_width / std::max(1.0, paper - ink);
-      common_var = gain * gain * level_var;
-      // Sensor noise: where that shared error would exceed the centroid's pixel-phase error on a
-      // side (0.01-0.03 px on sharp edges), the centroids are kept.
-      if (common_var > kAreaEdgeMaxCommonSdPx * kAreaEdgeMaxCommonSdPx) {
-        levels.reset();
-        common_var = 0;
-      }
-    }
-    for (size_t m = 0; m < hits.size(); ++m) {
-      double s = hits[m].s;
-      if (levels) {
-        const double u = hits[m].f - 0.5;
-        const double lo = levels->first(0) + levels->first(1) * u, hi = levels->second(0) + levels->second(1) * u;
-        const double x = profiles[m].edge(lo, hi);
-        if (hi - lo >= 0.5 * (paper - ink) && std::abs(x - s) < 0.5 * profiles[m].half_width) s = x;
-      }
-      pts.push_back(to_undistorted(cam, hits[m].p + s * n));
-    }
+    const double common_var = place_by_area(gray, n, hits, std::move(sigmas), across_px, ink, paper);
+    for (const SideHit& h : hits) pts.push_back(to_undistorted(cam, h.p + h.s * n));
     auto line = fit_line(pts);
     if (!line) return fail("frame: a side has too few edge points");
     lines[i] = *line;
