@@ -18,7 +18,9 @@
 //   ring: Phi((R_o - r) / s_r) - Phi((R_i - r) / s_r), s_r the footprint's spread along the radius;
 //   notch: the same band from R_i to R_n, times Phi(angular distance inside the +-15 deg wedge / s_n);
 //   frame: the blurred outer square minus the inner one, each a product of two Phi differences;
-//   background: Phi((r - R_p) / s_r).
+//   background: Phi((r - R_p) / s_r);
+// each circle's edge drawn s_t^2 / (2 R) inside it, s_t the footprint's spread along the tangent (a
+// blurred circle's curvature; Model::fractions).
 // Far away (`qr_level`) the QR symbol's modules are finer than a pixel and blur into one grey: the
 // symbol is then one more term, a blurred square of half-side qr_side / 2 with its own level
 // (c_qr), and the symbol's and the frame's pixels join the fit. Without it the pixels within 2.5
@@ -190,19 +192,39 @@ struct Model {
       const double cr = r > 1e-12 ? x / r : 1, sr_ = r > 1e-12 ? y / r : 0;
       const double s_r = std::sqrt(std::max(1e-30, cr * cr * S(0, 0) + 2 * cr * sr_ * S(0, 1) + sr_ * sr_ * S(1, 1)));
       if (plane) (*plane)[k] = Eigen::Vector2d(x, y);
+      // The footprint's variance along the tangent, for the circles' curvature: blurred, a disc of
+      // radius rho is not Phi((rho - r) / s_r): the circle bends away from its tangent by
+      // v^2 / (2 rho) at a tangential offset v, whose variance is s_t^2, so the blurred edge lies
+      // d = s_t^2 / (2 rho) inside, to first order in the footprint over rho: Phi((rho - d - r) / s_r).
+      // Far away that is a tenth of a pixel (16 m, 1 px of blur: 0.07 px on the outer edge, 0.09 px
+      // on the inner), several grey levels on the edges, which the fit otherwise absorbed into a
+      // smaller, flatter ring and a paper 2-3% too dark. Against the exact blurred disc (a Marcum Q
+      // integral) the error is 0.15% of the contrast at rho = 7 footprint sigmas and 1.3% at 3
+      // (without the shift 2.9% and 7%; docs/detect.md, "photometric pose").
+      const double st2 = std::max(0.0, sr_ * sr_ * S(0, 0) - 2 * cr * sr_ * S(0, 1) + cr * cr * S(1, 1));
+      // A disc of radius rho and its derivatives along r and sigma (s_r scales with
+      // sqrt(sigma^2 + 1/12), the shift d with sigma^2 + 1/12: d(d / s_r)/dsigma = -q d / s_r).
+      const auto disc = [&](double rho, double* d_dr, double* d_ds) {
+        const double shift = st2 / (2 * rho * s_r), z = (rho - r) / s_r - shift;
+        if (d_dr) {
+          const double p = phi(z);
+          *d_dr = -p / s_r;
+          *d_ds = q * p * (z + 2 * shift);
+        }
+        return Phi(z);
+      };
       // A radial band [lo, hi] and its derivatives along r and sigma.
       const auto band = [&](double lo, double hi, double* d_dr, double* d_ds) {
         if (r > hi + kReach * s_r || r < lo - kReach * s_r) {
           if (d_dr) *d_dr = 0, *d_ds = 0;
           return 0.0;
         }
-        const double zh = (hi - r) / s_r, zl = (lo - r) / s_r;
-        if (d_dr) {
-          const double ph = phi(zh), pl = phi(zl);
-          *d_dr = (pl - ph) / s_r;
-          *d_ds = q * (zh * ph - zl * pl);
-        }
-        return Phi(zh) - Phi(zl);
+        if (!d_dr) return disc(hi, nullptr, nullptr) - disc(lo, nullptr, nullptr);
+        double dh_dr, dh_ds, dl_dr, dl_ds;
+        const double v = disc(hi, &dh_dr, &dh_ds) - disc(lo, &dl_dr, &dl_ds);
+        *d_dr = dh_dr - dl_dr;
+        *d_ds = dh_ds - dl_ds;
+        return v;
       };
       double dc_dr = 0, dc_dx = 0, dc_dy = 0, dc_ds = 0;
       double c = grad ? band(Ri, Ro, &dc_dr, &dc_ds) : band(Ri, Ro, nullptr, nullptr);
@@ -249,9 +271,10 @@ struct Model {
       frame[k] = f;
       qr[k] = fq;
       const bool near_rim = r > Rp - kReach * s_r;
-      bg[k] = near_rim ? Phi((r - Rp) / s_r) : 0.0;
+      // The surroundings: 1 - the paper disc (its rim's curvature as above).
+      const double kb = st2 / (2 * Rp * s_r), zb = (r - Rp) / s_r + kb, pb = near_rim ? phi(zb) : 0.0;
+      bg[k] = near_rim ? Phi(zb) : 0.0;
       if (grad) {
-        const double zb = (r - Rp) / s_r, pb = near_rim ? phi(zb) : 0.0;
         const double db_dr = pb / s_r;
         double* gk = grad->data() + kGrad * k;
         gk[0] = dc_dx + dc_dr * cr;
@@ -262,7 +285,7 @@ struct Model {
         gk[5] = db_dr * sr_;
         gk[6] = dc_ds;
         gk[7] = df_ds;
-        gk[8] = q * zb * pb;
+        gk[8] = q * pb * (zb - 2 * kb);
         gk[9] = dq_dx;
         gk[10] = dq_dy;
         gk[11] = dq_ds;

@@ -133,6 +133,40 @@ TEST(Photometric, FarCodeAsOneGreyAddsTheFrameToTheFit) {
   EXPECT_LT(*std::max_element(err_with.begin(), err_with.end()), 0.5);
 }
 
+// Blurred, a circle's edge lies s_t^2 / (2 rho) inside it (the footprint's tangential spread s_t,
+// the radius rho): far away a tenth of a pixel, which a model of straight edges takes for a smaller
+// ring, so a range too long. 16 views at 5-10 m, yaw 20-40 deg, 2 px of blur, refined from where
+// the edge fit leaves a far pose. Measured: range error median 0.11%, worst 1.0% (10 m, 40 deg)
+// with the curvature in the model; 1.47%, worst 3.0% without it, every view 0.54% or more (the
+// sweep's head-on blur-2 views at 4-8 m: 0.57% -> 0.02%, docs/results.md, session 18).
+TEST(Photometric, AFarBlurredRingIsNotTakenForASmallerOne) {
+  View v;
+  std::vector<double> range_err;
+  int k = 0;
+  for (double dist : {5.0, 6.5, 8.0, 10.0})
+    for (double yaw : {20.0, 40.0})
+      for (double roll : {30.0, 210.0}) {
+        imaging::RenderOptions opt;
+        opt.defocus_sigma_px = 2;
+        opt.noise_sigma = 1;
+        opt.seed = static_cast<std::uint64_t>(100 + ++k);
+        const imaging::Rendered r = v.render(dist, yaw, roll, opt);
+        const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
+        pose::Vector6d d;
+        const double z = truth.translation().z(), px = z / v.cam.fx();
+        d << 0.25 * px, -0.2 * px, 0.003 * z, 0.2 * M_PI / 180, -0.15 * M_PI / 180, 0.1 * M_PI / 180;
+        const Eigen::Isometry3d start = pose::perturbed(truth, d);
+        const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 2, kMaxPixels, true);
+        const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 2, false, true, 20);
+        ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll;
+        range_err.push_back(100 * std::abs(p.cam_T_landmark.translation().norm() / truth.translation().norm() - 1));
+      }
+  const double med = test::median_of(range_err), worst = *std::max_element(range_err.begin(), range_err.end());
+  std::printf("far, 2 px of blur: range error median %.4f%%, worst %.4f%%\n", med, worst);
+  EXPECT_LT(med, 0.3);
+  EXPECT_LT(worst, 1.5);
+}
+
 // Over clutter the rim meets dark shapes on one side and light ones on the other: with one level
 // for all the surroundings, the model's blurred rim is wrong on both sides, and the pose tilts to
 // explain it, by up to degrees. With the surroundings as 8 levels around the rim (the detector's
