@@ -66,6 +66,13 @@ struct Options {
   // rotation error 10-50% lower from 0.5 to 4 m in the detector sweep; BM_Detect at 3 m 1.5 ms
   // (sharp) to 2.6 ms (noise 4) more. A loop that needs the speed more can set 1200.
   int photometric_max_pixels = 4800;
+  // Far away (rings under 20 px, ~6.5 m with the paper's camera), where the two branches' fits
+  // leave the branch open, each is started once more from the other's, mirrored about the line of
+  // sight: the edge fit's poses from a frame of a few pixels can start a branch too far off for its
+  // iterations, and the wrong branch then wins. Wrong branch at yaw >= 15 deg in the detector
+  // sweep 21 -> 15 of 3832 poses (seed 2; seeds 3, 4: 33 -> 28, 30 -> 29; docs/results.md, session
+  // 18), at 2-3 ms where it runs.
+  bool photometric_mirror_starts = true;
   // debugging
   bool keep_rejected = false;       // fill Detections::rejected
   std::string validate() const;     // empty when valid, else names the bad field

@@ -511,10 +511,10 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
           for (int i = 0; i < internal::kPhotometricCoarsePixels; ++i)
             subsample.push_back(pixels[static_cast<std::size_t>(i * stride)]);
         }
-        const auto refine = [&](const Eigen::Isometry3d& initial) {
+        const auto refine = [&](const Eigen::Isometry3d& initial, double sigma0) {
           if (!subsample.empty()) {
-            const internal::PhotometricResult c =
-                internal::refine_photometric(gray, camera.K, g, subsample, contrast, initial, blur_px, shading, qr_level);
+            const internal::PhotometricResult c = internal::refine_photometric(
+                gray, camera.K, g, subsample, contrast, initial, sigma0, shading, qr_level);
             if (c.ok) {
               internal::PhotometricResult f = internal::refine_photometric(gray, camera.K, g, pixels, contrast,
                                                                            c.cam_T_landmark, c.sigma_px, shading, qr_level, 1);
@@ -523,11 +523,53 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
               return f;
             }
           }
-          return internal::refine_photometric(gray, camera.K, g, pixels, contrast, initial, blur_px, shading, qr_level);
+          return internal::refine_photometric(gray, camera.K, g, pixels, contrast, initial, sigma0, shading, qr_level);
         };
-        const internal::PhotometricResult pa = refine(est.best.cam_T_landmark);
+        internal::PhotometricResult pa = refine(est.best.cam_T_landmark, blur_px);
         internal::PhotometricResult pb;
-        if (est.alternative && both) pb = refine(est.alternative->cam_T_landmark);
+        if (est.alternative && both) pb = refine(est.alternative->cam_T_landmark, blur_px);
+        // Far away each branch is refined once more, from the other's fit mirrored about the line
+        // of sight (with that fit's blur): there the edge fit's two poses, from a frame of a few
+        // pixels, can start a branch so far off that its iterations stop short of its optimum, and
+        // the other branch wins by a cost the right one would not have had (seen 19 noise variances
+        // above the right branch's optimum at 8 m, 60 deg). Every fit has the same budget; the
+        // cheapest wins, and the other branch is the cheapest of those nearer its mirror.
+        // Only where the two fits leave the branch open: the other branch missing, both fits on
+        // the same one, or their costs within kPhotometricMirrorEvidence noise variances (of the 9
+        // seed-2 sweep views the restarts turned right, 7 were at 0.3-11 and one had no other
+        // branch; the ninth, at 46, lay half-way between the branches, 15 deg from each).
+        const auto branch_open = [&] {
+          if (!pa.ok || !pb.ok) return true;
+          const Eigen::Isometry3d mirror = pose::mirror_about_line_of_sight(pa.cam_T_landmark);
+          if (pose::rotation_error(pb.cam_T_landmark, pa.cam_T_landmark) < pose::rotation_error(pb.cam_T_landmark, mirror))
+            return true;
+          const double unit = std::max(1e-12, std::min(pa.noise_variance, pb.noise_variance));
+          return std::abs(pa.cost - pb.cost) / unit < internal::kPhotometricMirrorEvidence;
+        };
+        if (both && options.photometric_mirror_starts && ring.outer.semi_major < internal::kPhotometricMirrorRadiusPx &&
+            branch_open()) {
+          std::vector<internal::PhotometricResult> fits;
+          for (const internal::PhotometricResult* f : {&pa, &pb})
+            if (f->ok) fits.push_back(*f);
+          for (std::size_t i = 0, n = fits.size(); i < n; ++i) {
+            internal::PhotometricResult m =
+                refine(pose::mirror_about_line_of_sight(fits[i].cam_T_landmark), fits[i].sigma_px);
+            if (m.ok) fits.push_back(std::move(m));
+          }
+          if (!fits.empty()) {
+            const auto win = std::min_element(fits.begin(), fits.end(),
+                                              [](const auto& u, const auto& v) { return u.cost < v.cost; });
+            const Eigen::Isometry3d mirror = pose::mirror_about_line_of_sight(win->cam_T_landmark);
+            const internal::PhotometricResult* other = nullptr;
+            for (const internal::PhotometricResult& f : fits) {
+              const bool mirrored = pose::rotation_error(f.cam_T_landmark, mirror) <
+                                    pose::rotation_error(f.cam_T_landmark, win->cam_T_landmark);
+              if (mirrored && (!other || f.cost < other->cost)) other = &f;
+            }
+            pb = other ? *other : internal::PhotometricResult{};
+            pa = *win;
+          }
+        }
         if (!both && pa.ok) {
           est.best.cam_T_landmark = pa.cam_T_landmark;
           est.best.rms_error_px = pose::rms_reprojection_error(obs, pa.cam_T_landmark);

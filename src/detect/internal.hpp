@@ -230,6 +230,11 @@ JointResult refine_joint(const JointInput& input, const Eigen::Isometry3d& initi
 // was never wrong in the sweep (0.6-3.6 m) and only the chosen branch is refined, with a light
 // gradient across the disc among the levels (docs/detect.md, "photometric pose").
 inline constexpr double kPhotometricBranchRadiusPx = 40.0;
+// Under this ring radius (about 6.5 m on the paper camera, a frame of under 19 px) each branch's
+// photometric fit is started a second time from the other's, mirrored about the line of sight
+// (detector.cpp, docs/detect.md).
+inline constexpr double kPhotometricMirrorRadiusPx = 20.0;
+inline constexpr double kPhotometricMirrorEvidence = 16.0;  // cost difference / noise variance: the branch settled
 inline constexpr double kPhotometricMaxRadiusPx = 80.0;
 inline constexpr double kPhotometricBandToBlur = 8.0;
 // Under this ring radius (about 3.8 m on the paper camera, where the object payload's 2.68 mm

@@ -328,6 +328,72 @@ TEST(Detect, FarDefocusedViewsTakeTheRightBranchPhotometrically) {
   EXPECT_LT(rotation_deg.back(), 1.5);
 }
 
+// Three far views from the detector sweep (seed 2: 8-9 m, yaw 15-60 deg, 1 px of blur, noise 4,
+// clutter) where the edge fit's poses, from a frame of 12-14 px, start the right branch's
+// photometric fit too far off for its iterations: without the mirror starts
+// (Options::photometric_mirror_starts = false) the detector takes the mirror branch in all three
+// (31, 61 and 120 deg off, two of them unflagged); started again from the other branch's fit,
+// mirrored about the line of sight, it takes the right one (0.35-0.61 deg off).
+TEST(Detect, FarTheMirrorOfOneBranchStartsTheOther) {
+  Scene s;
+  struct Case {
+    const char* payload;
+    std::uint64_t seed;
+    double m[12];
+  };
+  const Case cases[] = {
+      {"Ob_Mark:170sofa    031*197*193plate   ,book    ,lamp    diningrmmetal   ,white   ,white   000",
+       1318741628336158165ull,
+       {-0.12121698063856207, 0.23209491704928736, 0.96511056003172757, -2.0857326996465653,
+        0.98781482891311645, 0.12381773688011752, 0.094292268045883448, -1.3583780678245492,
+        -0.097613049251732781, 0.96478034677006674, -0.24427561299075354, 7.6029289178893613}},
+      {"xy:0923,0809w00407 0738 0166 0221b10444 0106 0040 0094w20823 0526 0757 0363t30286 0153 0013 0082000",
+       8548073295775358948ull,
+       {-0.878248295249207, -0.42993071503138697, 0.20937887229723484, 0.45058502812080914,
+        -0.41637554087593909, 0.90283402934077128, 0.10734115904244858, -1.597959163046774,
+        -0.23518363219435715, 0.0070919487383491429, -0.97192508117187815, 8.8455355770958395}},
+      {"xy:0666,0975w00545 0486 0018 0541d10060 0295 0090 0000000", 4370304740822301061ull,
+       {0.41357495966222457, -0.62356053520807231, 0.66342144348175225, -1.8232346508566277,
+        -0.78141256170473394, -0.61706669177091888, -0.092860682298479602, 0.30473893869690977,
+        0.46727953213299911, -0.48000099670512797, -0.74246136735297485, 8.8081183908458893}},
+  };
+  for (const Case& c : cases) {
+    Eigen::Isometry3d cam_T_o = Eigen::Isometry3d::Identity();
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) cam_T_o.linear()(i, j) = c.m[4 * i + j];
+      cam_T_o.translation()(i) = c.m[4 * i + 3];
+    }
+    const qrl::marker::Pattern pattern(c.payload);
+    qrl::imaging::RenderOptions opt;  // as the sweep renders them (apps/qrlandmark/eval_detect.cpp)
+    opt.defocus_sigma_px = 1;
+    opt.noise_sigma = 4;
+    opt.seed = c.seed;
+    opt.background = qrl::imaging::Background::Clutter;
+    opt.clutter_seed = c.seed;
+    const auto r = qrl::imaging::render(s.cam, qrl::imaging::SceneLandmark{&pattern, cam_T_o}, opt);
+    const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
+    const Eigen::Isometry3d mirror = qrl::pose::mirror_about_line_of_sight(truth);
+    for (bool mirror_starts : {true, false}) {
+      qrl::detect::Options o;
+      o.decode = false;
+      o.photometric_mirror_starts = mirror_starts;
+      const auto d = qrl::detect::detect(r.image, s.cam, o);
+      ASSERT_EQ(d.landmarks.size(), 1u) << c.payload;
+      const auto& lm = d.landmarks[0];
+      ASSERT_TRUE(lm.pose.has_value()) << c.payload;
+      const auto& T = lm.pose->best.cam_T_landmark;
+      const double err = qrl::pose::rotation_error(T, truth) * 180 / M_PI;
+      const double to_mirror = qrl::pose::rotation_error(T, mirror) * 180 / M_PI;
+      std::printf("far, mirror starts %s: %.3f deg off (%.3f from the mirror)%s\n", mirror_starts ? "on " : "off", err,
+                  to_mirror, lm.ambiguous ? ", flagged" : "");
+      if (mirror_starts) {
+        EXPECT_LT(err, to_mirror) << c.payload;
+        EXPECT_LT(err, 1.5) << c.payload;
+      }
+    }
+  }
+}
+
 TEST(Detect, NothingOnClutter) {
   Scene s;
   qrl::imaging::RenderOptions opt;
