@@ -538,10 +538,14 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         // the same one, or their costs within kPhotometricMirrorEvidence noise variances (of the 9
         // seed-2 sweep views the restarts turned right, 7 were at 0.3-11 and one had no other
         // branch; the ninth, at 46, lay half-way between the branches, 15 deg from each).
+        // Whether a fit lies nearer `ref`'s mirror than `ref` itself: on the other branch.
+        const auto other_branch = [](const Eigen::Isometry3d& T, const Eigen::Isometry3d& ref,
+                                     const Eigen::Isometry3d& ref_mirror) {
+          return pose::rotation_error(T, ref_mirror) < pose::rotation_error(T, ref);
+        };
         const auto branch_open = [&] {
           if (!pa.ok || !pb.ok) return true;
-          const Eigen::Isometry3d mirror = pose::mirror_about_line_of_sight(pa.cam_T_landmark);
-          if (pose::rotation_error(pb.cam_T_landmark, pa.cam_T_landmark) < pose::rotation_error(pb.cam_T_landmark, mirror))
+          if (!other_branch(pb.cam_T_landmark, pa.cam_T_landmark, pose::mirror_about_line_of_sight(pa.cam_T_landmark)))
             return true;
           const double unit = std::max(1e-12, std::min(pa.noise_variance, pb.noise_variance));
           return std::abs(pa.cost - pb.cost) / unit < internal::kPhotometricMirrorEvidence;
@@ -562,9 +566,8 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
             const Eigen::Isometry3d mirror = pose::mirror_about_line_of_sight(win->cam_T_landmark);
             const internal::PhotometricResult* other = nullptr;
             for (const internal::PhotometricResult& f : fits) {
-              const bool mirrored = pose::rotation_error(f.cam_T_landmark, mirror) <
-                                    pose::rotation_error(f.cam_T_landmark, win->cam_T_landmark);
-              if (mirrored && (!other || f.cost < other->cost)) other = &f;
+              if (other_branch(f.cam_T_landmark, win->cam_T_landmark, mirror) && (!other || f.cost < other->cost))
+                other = &f;
             }
             pb = other ? *other : internal::PhotometricResult{};
             pa = *win;

@@ -262,7 +262,6 @@ std::array<Eigen::Vector2d, 4> predict_quad(const RingCandidate& ring, const Not
   return q;
 }
 
-
 // An edge point of a frame side: where it was searched (p, at fraction f along the side) and the
 // edge's offset s along the side's outward normal.
 struct SideHit {

@@ -272,9 +272,10 @@ struct Model {
       qr[k] = fq;
       const bool near_rim = r > Rp - kReach * s_r;
       // The surroundings: 1 - the paper disc (its rim's curvature as above).
-      const double kb = st2 / (2 * Rp * s_r), zb = (r - Rp) / s_r + kb, pb = near_rim ? phi(zb) : 0.0;
+      const double kb = st2 / (2 * Rp * s_r), zb = (r - Rp) / s_r + kb;
       bg[k] = near_rim ? Phi(zb) : 0.0;
       if (grad) {
+        const double pb = near_rim ? phi(zb) : 0.0;
         const double db_dr = pb / s_r;
         double* gk = grad->data() + kGrad * k;
         gk[0] = dc_dx + dc_dr * cr;

@@ -37,6 +37,14 @@ Eigen::Isometry3d nudged(const Eigen::Isometry3d& truth) {
   return pose::perturbed(truth, d);
 }
 
+// Where the edge fit leaves a far pose, roughly: a quarter pixel across, 0.3% in range.
+Eigen::Isometry3d far_start(const Eigen::Isometry3d& truth, const camera::Camera& cam) {
+  pose::Vector6d d;
+  const double z = truth.translation().z(), px = z / cam.fx();
+  d << 0.25 * px, -0.2 * px, 0.003 * z, 0.2 * M_PI / 180, -0.15 * M_PI / 180, 0.1 * M_PI / 180;
+  return pose::perturbed(truth, d);
+}
+
 double deg(double rad) { return rad * 180 / M_PI; }
 
 // The detector's pixel budget for the fit.
@@ -115,11 +123,7 @@ TEST(Photometric, FarCodeAsOneGreyAddsTheFrameToTheFit) {
         opt.seed = static_cast<std::uint64_t>(++k);
         const imaging::Rendered r = v.render(dist, yaw, roll, opt);
         const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
-        // Where the edge fit leaves a far pose, roughly: a quarter pixel across, 0.3% in range.
-        pose::Vector6d d;
-        const double z = truth.translation().z(), px = z / v.cam.fx();
-        d << 0.25 * px, -0.2 * px, 0.003 * z, 0.2 * M_PI / 180, -0.15 * M_PI / 180, 0.1 * M_PI / 180;
-        const Eigen::Isometry3d start = pose::perturbed(truth, d);
+        const Eigen::Isometry3d start = far_start(truth, v.cam);
         for (bool qr_level : {true, false}) {
           const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 0.5, kMaxPixels, qr_level);
           const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 0.5, false, qr_level);
@@ -152,10 +156,7 @@ TEST(Photometric, AFarBlurredRingIsNotTakenForASmallerOne) {
         opt.seed = static_cast<std::uint64_t>(100 + ++k);
         const imaging::Rendered r = v.render(dist, yaw, roll, opt);
         const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
-        pose::Vector6d d;
-        const double z = truth.translation().z(), px = z / v.cam.fx();
-        d << 0.25 * px, -0.2 * px, 0.003 * z, 0.2 * M_PI / 180, -0.15 * M_PI / 180, 0.1 * M_PI / 180;
-        const Eigen::Isometry3d start = pose::perturbed(truth, d);
+        const Eigen::Isometry3d start = far_start(truth, v.cam);
         const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 2, kMaxPixels, true);
         const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 2, false, true, 20);
         ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll;
