@@ -281,6 +281,8 @@ struct ReadResult {
   std::string text;
   int version = 0;
   std::string error;
+  int sampled_reads = 0;  // versions sampled module by module and decoded (passes 1-2)
+  int joint_solves = 0;   // joint solves of the modules run (the costly pass 3)
 };
 // `blur`: the ring's estimate_blur, measured here on first need and kept for the caller's next use
 // (the landmark's other reads and its photometric pose).

@@ -12,6 +12,7 @@
 #include <ZXing/ReadBarcode.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numeric>
 #include <optional>
@@ -185,6 +186,13 @@ constexpr double kWienerNoiseToSignal = 0.01;
 // modules; 2 px at 0.9-1.8 m, 0.78-1.6), and the sparse solve grew to 0.2-1 s a frame; at 0.54
 // modules (SmallBlurredModulesAreReadByTheJointSolve) it reads.
 constexpr double kMaxJointBlurModules = 0.65;
+// Nor for a version whose timing patterns do not correlate with their alternation by at least this
+// many standard deviations of the correlation over a region without them (1 / sqrt(samples)):
+// where the true version's modules are too small to sample (under 0.9 px), the two best-scoring
+// smaller versions' correlations are noise, and their joint solves cannot read. In the detector
+// sweep (seed 2) 768 of 1324 failed solves fell under 1 and none of the 165 that read (the lowest
+// at 1.45, the next at 2.4).
+constexpr double kMinTimingEvidence = 1.0;
 
 // `roi` deconvolved by a Gaussian point-spread function of `sigma` px (Wiener filter, on a copy
 // mirrored at the borders so the region's edges do not ring), 8-bit, the same size.
@@ -278,6 +286,9 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
   // finder patterns alternate dark, light) correlate with the samples at their module centres
   // even where the modules are too small to classify one by one. The two best are tried.
   std::vector<std::pair<double, int>> timing_score;
+  // Per version: that correlation, and the same in standard deviations of a region without timing
+  // patterns (correlation x sqrt(samples)).
+  std::array<double, marker::kMaxQrVersion + 1> timing_corr{}, timing_evidence{};
   for (int v = 1; v <= marker::kMaxQrVersion; ++v) {
     const int n = 17 + 4 * v;
     const double m = 2 * half / n;
@@ -299,7 +310,10 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
       sxy += (vals[k] - mean) * expect[k];
       sxx += (vals[k] - mean) * (vals[k] - mean);
     }
-    timing_score.emplace_back(sxx > 0 ? sxy / std::sqrt(sxx * static_cast<double>(vals.size())) : 0.0, v);
+    const double corr = sxx > 0 ? sxy / std::sqrt(sxx * static_cast<double>(vals.size())) : 0.0;
+    timing_score.emplace_back(corr, v);
+    timing_corr[static_cast<std::size_t>(v)] = corr;
+    timing_evidence[static_cast<std::size_t>(v)] = corr * std::sqrt(static_cast<double>(vals.size()));
   }
   std::sort(timing_score.rbegin(), timing_score.rend());
   const auto worth_trying = [&](int v, std::size_t best) {
@@ -312,6 +326,7 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
   // One version's module samples from `img`, two-class threshold, decode; then the same blended with
   // the local mean. Empty when it does not decode.
   const auto sampled_read = [&](const cv::Mat& img, int v, double mpx) -> std::string {
+    ++out.sampled_reads;
     const int n = 17 + 4 * v;
     const double m = 2 * half / n;
     s.assign(static_cast<size_t>(n) * n, 0);
@@ -394,13 +409,22 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
     out.version = v;
     return out;
   };
-  // Pass 1: the modules sampled one by one.
+  // Pass 1: the modules sampled one by one, the versions whose modules are large enough to sample
+  // in the order of their timing patterns' scores (the true version's is nearly always the best: one
+  // decode instead of one per smaller version, each of which fails).
+  std::vector<int> sampled_versions;
   for (int v = 1; v <= marker::kMaxQrVersion; ++v) {
     // Module size in pixels at the centre: too small to sample means no larger version either.
     const double mpx = module_px(v);
     best_px_per_module = std::max(best_px_per_module, mpx);
     if (mpx < 0.9) break;
-    if (std::string text = sampled_read(gray, v, mpx); !text.empty()) return done(std::move(text), v);
+    sampled_versions.push_back(v);
+  }
+  std::stable_sort(sampled_versions.begin(), sampled_versions.end(), [&](int a, int b) {
+    return timing_corr[static_cast<std::size_t>(a)] > timing_corr[static_cast<std::size_t>(b)];
+  });
+  for (int v : sampled_versions) {
+    if (std::string text = sampled_read(gray, v, module_px(v)); !text.empty()) return done(std::move(text), v);
   }
   // Pass 2, for a blurred image: the same samples from the symbol's region deconvolved (Wiener, with
   // the Gaussian point-spread function measured on the ring's edge). Blur of half a module or more
@@ -428,11 +452,12 @@ ReadResult read_qr(const cv::Mat& gray, const camera::Camera& cam, const Eigen::
     const double m = 2 * half / n;
     const double mpx = module_px(v);
     if (mpx < 0.9) break;
-    if (mpx >= 3.0 || !worth_trying(v, 2)) continue;
+    if (mpx >= 3.0 || !worth_trying(v, 2) || timing_evidence[static_cast<std::size_t>(v)] < kMinTimingEvidence) continue;
     const cv::Rect box = symbol_box(m, 0);
     if (!blur) blur = estimate_blur(gray, ring.outer);
     if (*blur >= kMaxJointBlurModules * mpx) continue;
     if (box.area() > 0 && box.area() < 200000) {
+      ++out.joint_solves;
       const std::vector<double> x = deconvolved_modules(gray, to_plane, box, half, n, ring.ink_level, ring.paper_level, *blur);
       if (!x.empty()) {
         dark.assign(x.size(), 0);
