@@ -31,6 +31,7 @@ struct Flags {
   int threads = 1;
   bool no_plots = false;
   int save_images = 0;
+  int optics_supersampling = 1;
 };
 
 void run(Flags f, bool images_given, bool fp_given) {
@@ -46,7 +47,11 @@ void run(Flags f, bool images_given, bool fp_given) {
   if (f.output.empty()) throw qrl::UsageError("--output must not be empty");
 
   if (f.save_images < 0) throw qrl::UsageError("--save-images must be >= 0");
+  if (f.optics_supersampling < 1 || f.optics_supersampling > 8) {
+    throw qrl::UsageError("--optics-supersampling must be in 1..8");
+  }
   ed::Plan plan = ed::make_plan(f.quick, f.images_per_cell, f.false_positive_images, f.seed);
+  plan.optics_supersampling = f.optics_supersampling;
   plan.save_images = f.save_images;
   plan.save_dir = std::filesystem::path(f.output) / "images";
   std::error_code ec;
@@ -107,7 +112,8 @@ void run(Flags f, bool images_given, bool fp_given) {
                     " --false-positive-images " + std::to_string(f.false_positive_images) + " --seed " +
                     std::to_string(f.seed) + " --threads " + std::to_string(f.threads) + (f.quick ? " --quick" : "") +
                     (f.no_plots ? " --no-plots" : "") +
-                    (f.save_images ? " --save-images " + std::to_string(f.save_images) : "");
+                    (f.save_images ? " --save-images " + std::to_string(f.save_images) : "") +
+                    (f.optics_supersampling > 1 ? " --optics-supersampling " + std::to_string(f.optics_supersampling) : "");
   const ed::Report rep = ed::write_report(f.output, plan, cells, fps, ed::Evaluator::have_apriltag(), !f.no_plots, cmd,
                                           seconds(), f.threads);
   for (const auto& w : rep.warnings) qrl::cli::warn(w);
@@ -135,6 +141,10 @@ const qrl::cli::Registrar registrar(80, [](CLI::App& root) {
   cmd->add_flag("--quick", f->quick, "A small subset (4 distances, 5 series) for a smoke test");
   cmd->add_option("--threads", f->threads, "Worker threads over cells")->capture_default_str();
   cmd->add_flag("--no-plots", f->no_plots, "Do not run gnuplot");
+  cmd->add_option("--optics-supersampling", f->optics_supersampling,
+                  "Blur on a grid K times finer than the pixels, before they integrate (as in a camera; 1: on the "
+                  "finished pixels)")
+      ->capture_default_str();
   cmd->add_option("--save-images", f->save_images,
                   "Debugging: save the first N images of every cell (landmark and tag) as PNG in OUTPUT/images")
       ->capture_default_str();

@@ -36,6 +36,7 @@ struct Flags {
   std::string camera = "paper";
   std::vector<double> view, pose, offset, motion, gradient;
   double blur = 0, noise = 0, shot = 0, gamma = 1, exposure = 1, vignette = 0;
+  int optics_supersampling = 1;
   int jpeg = 0;
   std::string background = "flat";
   double background_level = 128;
@@ -67,6 +68,7 @@ std::string flag_of(const std::string& why) {
                                                                {"exposure_gain", "--exposure"},
                                                                {"defocus_sigma_px", "--blur"},
                                                                {"motion_blur", "--motion-blur"},
+                                                               {"optics_supersampling", "--optics-supersampling"},
                                                                {"jpeg_quality", "--jpeg"},
                                                                {"vignette", "--vignette"},
                                                                {"illumination_gradient", "--gradient"},
@@ -145,6 +147,7 @@ void run(const Flags& f) {
   im::RenderOptions o;
   o.color = f.color;
   o.defocus_sigma_px = f.blur;
+  o.optics_supersampling = f.optics_supersampling;
   if (!f.motion.empty()) {
     need_count(f.motion, "--motion-blur", {2}, "LENGTH_PX,ANGLE_DEG");
     o.motion_blur_px = f.motion[0];
@@ -216,6 +219,7 @@ void run(const Flags& f) {
   j["options"] = {{"blur_sigma_px", o.defocus_sigma_px},
                   {"motion_blur_px", o.motion_blur_px},
                   {"motion_blur_angle_deg", qrl::rad2deg(o.motion_blur_angle_rad)},
+                  {"optics_supersampling", o.optics_supersampling},
                   {"noise_sigma", o.noise_sigma},
                   {"shot_noise", o.shot_noise},
                   {"gamma", o.gamma},
@@ -273,6 +277,10 @@ const qrl::cli::Registrar registrar(40, [](CLI::App& root) {
                   "DU,DV: with --view, put the centre DU,DV pixels from the principal point")
       ->delimiter(',');
   cmd->add_option("--blur", f->blur, "Defocus: Gaussian sigma in pixels")->capture_default_str();
+  cmd->add_option("--optics-supersampling", f->optics_supersampling,
+                  "K: the blurs on a grid K times finer than the pixels, before they integrate (1..8; 1: on the "
+                  "finished pixels)")
+      ->capture_default_str();
   cmd->add_option("--motion-blur", f->motion,
                   "LENGTH_PX,ANGLE_DEG: linear motion blur (angle from +x towards +y)")
       ->delimiter(',');

@@ -342,9 +342,11 @@ void save_png(const std::filesystem::path& path, const cv::Mat& image) {
   write_file_atomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
-imaging::RenderOptions render_options(double blur, double noise, bool clutter, std::uint64_t seed) {
+imaging::RenderOptions render_options(double blur, double noise, bool clutter, std::uint64_t seed,
+                                      int optics_supersampling = 1) {
   imaging::RenderOptions o;  // ink 30, paper 220, background 128, supersampled (FIELD.md)
   o.defocus_sigma_px = blur;
+  o.optics_supersampling = optics_supersampling;
   o.noise_sigma = noise;
   o.seed = seed;
   if (clutter) {
@@ -475,7 +477,7 @@ ImageRecord Evaluator::evaluate(const Plan& plan, int cell_index, int image) {
   r.pitch_deg = sp.pitch_deg, r.roll_deg = sp.roll_deg;
   r.offset_u_px = sp.offset.x(), r.offset_v_px = sp.offset.y();
   r.ring_in_view = sp.ring_in_view;
-  const imaging::RenderOptions ropt = render_options(s.blur_px, s.noise_sigma, s.clutter, r.seed);
+  const imaging::RenderOptions ropt = render_options(s.blur_px, s.noise_sigma, s.clutter, r.seed, plan.optics_supersampling);
   const imaging::SceneLandmark scene{&pattern, sp.cam_T_o};
   const imaging::Rendered rendered = imaging::render(cam, scene, ropt);
   const imaging::LandmarkTruth& truth = rendered.truth[0];
@@ -530,7 +532,15 @@ ImageRecord Evaluator::evaluate(const Plan& plan, int cell_index, int image) {
                                        : cv::Mat(cam.height, cam.width, CV_8UC1, cv::Scalar(ropt.background_level));
   imaging::RenderOptions topt = ropt;
   topt.background = imaging::Background::Image;
-  topt.background_image = render_tag(cam, tag, sp.cam_T_o, background, ropt.ink_level, ropt.paper_level);
+  if (const int k = plan.optics_supersampling; k > 1 && s.blur_px > 0) {
+    // The tag drawn on the renderer's finer grid too, over the background's pixels k x k each.
+    cv::Mat fine_background;
+    cv::resize(background, fine_background, cv::Size(cam.width * k, cam.height * k), 0, 0, cv::INTER_NEAREST);
+    topt.background_image = render_tag(imaging::supersampled_camera(cam, k), tag, sp.cam_T_o, fine_background,
+                                       ropt.ink_level, ropt.paper_level);
+  } else {
+    topt.background_image = render_tag(cam, tag, sp.cam_T_o, background, ropt.ink_level, ropt.paper_level);
+  }
   const cv::Mat tag_image = imaging::render(cam, std::span<const imaging::SceneLandmark>{}, topt).image;
   std::array<Eigen::Vector2d, 4> tag_truth;
   const auto tag_corners = tag.corners_o();
@@ -558,7 +568,7 @@ FalsePositiveRecord Evaluator::false_positive(const Plan& plan, int image) {
   f.clutter_seed = mix(mix(plan.seed ^ 0x636c7574746572ull) ^ static_cast<std::uint64_t>(image));
   f.blur_px = (image % 2) ? 1.0 : 0.0;
   f.noise_sigma = ((image / 2) % 2) ? 4.0 : 0.0;
-  const imaging::RenderOptions o = render_options(f.blur_px, f.noise_sigma, true, f.clutter_seed);
+  const imaging::RenderOptions o = render_options(f.blur_px, f.noise_sigma, true, f.clutter_seed, plan.optics_supersampling);
   const cv::Mat img = imaging::render(impl_->cam, std::span<const imaging::SceneLandmark>{}, o).image;
   auto t0 = Clock::now();
   const detect::Detections dets = detect::detect(img, impl_->cam, impl_->options);

@@ -41,6 +41,8 @@ struct Plan {
   int images_per_cell = 20;
   int false_positive_images = 1000;
   std::uint64_t seed = 1;
+  // The renderer's optics_supersampling for every image (1: blurs on the finished pixels).
+  int optics_supersampling = 1;
   // Debugging: the first `save_images` images of every cell (landmark and tag) as PNG in save_dir.
   int save_images = 0;
   std::filesystem::path save_dir;

@@ -61,6 +61,12 @@ struct RenderOptions {
   double defocus_sigma_px = 0.0;       // Gaussian point-spread function, standard deviation (px)
   double motion_blur_px = 0.0;         // linear motion blur over the exposure: length of the path (px)
   double motion_blur_angle_rad = 0.0;  // its direction in the image, from +x (right) towards +y (down)
+  // The two blurs above on a grid this many times finer than the pixels, which then average it: as
+  // in a camera, whose lens blurs the image before each pixel integrates it. At 1 they filter the
+  // finished pixels, so the point-spread function is a staircase (the Gaussian's value at whole
+  // pixels, spread over each pixel): up to 3 grey levels off a camera's Gaussian-times-pixel at 1 px
+  // of defocus (docs/imaging.md). Costs up to its square in rendering time where a blur is on.
+  int optics_supersampling = 1;
   // Camera motion during the exposure (optical frame, the camera's own velocity): the landmarks are
   // rendered at `motion_samples` instants spread over [-exposure/2, +exposure/2] about the given
   // pose and averaged (exact, spatially varying blur); the background gets the linear blur of a
@@ -122,6 +128,13 @@ Rendered read_out(const Exposure& exposure, const RenderOptions& options = {});
 
 // Ground truth alone (no image): corners and centre projected with distortion.
 LandmarkTruth ground_truth(const camera::Camera& camera, const SceneLandmark& landmark);
+
+// The camera with each pixel split k x k (RenderOptions::optics_supersampling's grid): k times the
+// size and focal lengths, fine pixel j's centre at (j + 0.5) / k - 0.5 of the camera's pixels; the
+// same lens. A Background::Image of this camera's size is taken by a render with optics_supersampling
+// k as that grid's own (a scene drawn finer than the pixels); any other size is brought to the
+// camera's pixels first and each pixel then fills its k x k.
+camera::Camera supersampled_camera(const camera::Camera& camera, int k);
 
 // Procedural clutter, width x height, CV_8UC1 (or CV_8UC3 when color): filled rectangles (some
 // rotated), squares, discs, straight thick lines and text-like rows of blocks at several levels,

@@ -39,6 +39,9 @@ std::string RenderOptions::validate() const {
   }
   if (!finite_in(defocus_sigma_px, 0, 100)) return bad("defocus_sigma_px", defocus_sigma_px, "0..100 px");
   if (!finite_in(motion_blur_px, 0, 500)) return bad("motion_blur_px", motion_blur_px, "0..500 px");
+  if (optics_supersampling < 1 || optics_supersampling > 8) {
+    return bad("optics_supersampling", optics_supersampling, "1..8");
+  }
   if (!std::isfinite(motion_blur_angle_rad))
     return bad("motion_blur_angle_rad", motion_blur_angle_rad, "finite");
   if (!camera_velocity_mps.allFinite()) return "option camera_velocity_mps is not finite";

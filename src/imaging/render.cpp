@@ -1012,6 +1012,9 @@ LandmarkTruth ground_truth(const camera::Camera& camera, const SceneLandmark& la
 
 namespace {
 
+// The largest grid optics_supersampling may make (4 bytes a pixel and channel).
+constexpr double kMaxFinePixels = 1 << 26;
+
 // Everything up to the sensor into the thread's workspace image (float levels); the truth into `truth`.
 cv::Mat& expose_into(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
                      const RenderOptions& options, std::vector<LandmarkTruth>& truth) {
@@ -1025,6 +1028,43 @@ cv::Mat& expose_into(const camera::Camera& camera, std::span<const SceneLandmark
   const int channels = options.color ? 3 : 1;
   truth.clear();
   for (const auto& l : landmarks) truth.push_back(ground_truth(camera, l));
+
+  // Optics before the pixels: the scene exposed on a k-times finer grid (the same camera, its pixels
+  // split k x k: fine pixel j's centre is coarse (j + 0.5) / k - 0.5), blurred there, and averaged
+  // back over each pixel's k x k fine pixels. The anti-aliasing samples per fine pixel drop by k
+  // (the same density on the landmark).
+  if (const int k = options.optics_supersampling; k > 1 && (options.defocus_sigma_px > 0.0 || options.motion_blur_px > 0.0)) {
+    if (static_cast<double>(camera.width) * camera.height * k * k > kMaxFinePixels) {
+      throw Error("render: optics_supersampling " + std::to_string(k) + " makes a " + std::to_string(camera.width * k) +
+                  " x " + std::to_string(camera.height * k) + " grid, over " +
+                  std::to_string(static_cast<long long>(kMaxFinePixels)) + " pixels");
+    }
+    const camera::Camera fine = supersampled_camera(camera, k);
+    RenderOptions fo = options;
+    fo.optics_supersampling = 1;
+    fo.defocus_sigma_px = options.defocus_sigma_px * k;
+    fo.motion_blur_px = options.motion_blur_px * k;
+    fo.min_samples_per_axis = std::max(2, (options.min_samples_per_axis + k - 1) / k);
+    fo.max_samples_per_axis = std::max(fo.min_samples_per_axis, (options.max_samples_per_axis + k - 1) / k);
+    const bool fine_image = options.background == Background::Image && options.background_image.cols == fine.width &&
+                            options.background_image.rows == fine.height;
+    if (options.background != Background::Flat && !fine_image) {
+      // The surroundings as they are at 1x (clutter is drawn per pixel grid), each pixel k x k fine
+      // pixels: only the blur's place changes, not the scene.
+      cv::Mat levels1, bg8;
+      background_for(camera, options, channels, levels1);
+      levels1.convertTo(bg8, channels == 3 ? CV_8UC3 : CV_8UC1);
+      fo.background = Background::Image;
+      cv::resize(bg8, fo.background_image, cv::Size(fine.width, fine.height), 0, 0, cv::INTER_NEAREST);
+    }
+    std::vector<LandmarkTruth> fine_truth;
+    cv::Mat coarse;
+    cv::resize(expose_into(fine, landmarks, fo, fine_truth), coarse, cv::Size(camera.width, camera.height), 0, 0,
+               cv::INTER_AREA);
+    cv::Mat& image = workspace().image;
+    image = coarse;
+    return image;
+  }
 
   // Camera motion over the exposure: the instants at which the landmarks are rendered.
   const bool moving = options.exposure_s > 0.0 && (options.camera_velocity_mps.squaredNorm() > 0.0 ||
@@ -1140,6 +1180,25 @@ cv::Mat sensor(cv::Mat& levels, const RenderOptions& options) {
 }
 
 }  // namespace
+
+camera::Camera supersampled_camera(const camera::Camera& camera, int k) {
+  if (k < 1) throw Error("supersampled_camera: k must be >= 1 (got " + std::to_string(k) + ")");
+  camera::Camera fine = camera;
+  fine.width = camera.width * k;
+  fine.height = camera.height * k;
+  // u_fine = k (u + 1/2) - 1/2: each row of K (and of P) that gives a pixel coordinate, times k,
+  // plus (k - 1) / 2 times the homogeneous row.
+  const double shift = 0.5 * (k - 1);
+  fine.K.row(0) = k * camera.K.row(0) + shift * camera.K.row(2);
+  fine.K.row(1) = k * camera.K.row(1) + shift * camera.K.row(2);
+  if (camera.projection) {
+    Eigen::Matrix<double, 3, 4> P = *camera.projection;
+    P.row(0) = k * camera.projection->row(0) + shift * camera.projection->row(2);
+    P.row(1) = k * camera.projection->row(1) + shift * camera.projection->row(2);
+    fine.projection = P;
+  }
+  return fine;
+}
 
 Rendered render(const camera::Camera& camera, std::span<const SceneLandmark> landmarks,
                 const RenderOptions& options) {

@@ -97,6 +97,89 @@ TEST(Options, DefocusLowersTheEdgeGradientAndKeepsTheEdge) {
   EXPECT_NEAR(cv::sum(blurred)[0] / cv::sum(sharp)[0], 1.0, 1e-4);
 }
 
+// The paper disc's right rim head-on at 1 m (128 px out, over the flat background), on the row
+// through the centre, where it is a vertical edge: a camera's pixel there is the background plus
+// the paper's share of the pixel's box under the Gaussian, integral over the box of
+// Phi((x_edge - u - t) / sigma) dt. Blurring the finished pixels (optics_supersampling 1) misses
+// that by 1.4-3.2 grey levels at sigma 0.6, with the edge's place in its pixel (the staircase
+// point-spread function); on a grid 4 times finer it is within 0.6, about the 8-bit rounding.
+TEST(Options, OpticsSupersamplingBlursBeforeThePixelsIntegrate) {
+  const marker::Pattern pattern(kObjectPayload);
+  const double Z = 1.0, R = pattern.geometry().extent_radius();
+  const auto max_error = [&](double sigma, int k, double shift_px) {
+    const SceneLandmark lm{&pattern, view_pose(Z, 0.0, 0.0, 0.0, {shift_px, 0.0}, &kCam)};
+    RenderOptions o;
+    o.defocus_sigma_px = sigma;
+    o.optics_supersampling = k;
+    const Rendered r = render(kCam, lm, o);
+    // (The shift turns the view a little: the rim's place on the row from the truth's centre.)
+    const int row = 240;
+    const double dy = row - r.truth[0].ring_center_px.y(), ry = kCam.fy() * R / Z, rx = kCam.fx() * R / Z;
+    const double edge = r.truth[0].ring_center_px.x() + rx * std::sqrt(1 - dy * dy / (ry * ry));
+    double worst = 0;
+    // (3-4 px about it: the ring's own edge is 7.4 px inside the rim.)
+    for (int u = static_cast<int>(edge) - 3; u <= static_cast<int>(edge) + 4; ++u) {
+      double share = 0;
+      constexpr int kSteps = 400;
+      for (int i = 0; i < kSteps; ++i) {
+        const double t = -0.5 + (i + 0.5) / kSteps;
+        share += 0.5 * std::erfc(-(edge - u - t) / (sigma * std::sqrt(2.0))) / kSteps;
+      }
+      worst = std::max(worst, std::abs(r.image.at<std::uint8_t>(row, u) - (128 + (220 - 128) * share)));
+    }
+    return worst;
+  };
+  double staircase = 0;
+  for (double shift : {0.0, 0.37}) {
+    staircase = std::max(staircase, max_error(0.6, 1, shift));
+    for (double sigma : {0.6, 1.0}) EXPECT_LT(max_error(sigma, 4, shift), 0.7) << "sigma " << sigma << ", shift " << shift;
+  }
+  EXPECT_GT(staircase, 2.0);
+}
+
+// The finer grid's camera: each pixel split k x k about the same centres; the render's truth is the
+// camera's own; a background image of the finer grid's size is that grid's scene (here a
+// checkerboard of single fine pixels, which averages to uniform grey over each pixel).
+TEST(Options, SupersampledCameraSplitsEachPixel) {
+  const int k = 4;
+  const camera::Camera fine = supersampled_camera(kCam, k);
+  EXPECT_EQ(fine.width, kCam.width * k);
+  EXPECT_EQ(fine.height, kCam.height * k);
+  for (const Eigen::Vector3d p : {Eigen::Vector3d(0.1, -0.2, 1.5), Eigen::Vector3d(-0.4, 0.3, 2.0)}) {
+    EXPECT_LT((fine.project(p) - (k * (kCam.project(p).array() + 0.5) - 0.5).matrix()).norm(), 1e-9);
+  }
+  EXPECT_THROW(supersampled_camera(kCam, 0), Error);
+
+  const marker::Pattern pattern(kObjectPayload);
+  const SceneLandmark lm{&pattern, view_pose(1.0, 0.3, 0.1, 0.2)};
+  RenderOptions o;
+  o.defocus_sigma_px = 0.8;
+  o.optics_supersampling = k;
+  const Rendered a = render(kCam, lm, o);
+  const Rendered b = render(kCam, lm, RenderOptions{});
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(a.truth[0].corners_px[i], b.truth[0].corners_px[i]);
+
+  RenderOptions board;
+  board.background = Background::Image;
+  board.background_image = cv::Mat(fine.height, fine.width, CV_8UC1);
+  for (int y = 0; y < fine.height; ++y)
+    for (int x = 0; x < fine.width; ++x) board.background_image.at<std::uint8_t>(y, x) = (x + y) % 2 ? 200 : 40;
+  board.defocus_sigma_px = 0.5;
+  board.optics_supersampling = k;
+  // (Inside a border of 8 px, which the blur's reflection at the image's edges changes.)
+  const cv::Rect inside(8, 8, kCam.width - 16, kCam.height - 16);
+  const cv::Mat grey = render(kCam, nothing(pattern), board).image;
+  double lo, hi;
+  cv::minMaxLoc(grey(inside), &lo, &hi);
+  EXPECT_EQ(lo, 120);
+  EXPECT_EQ(hi, 120);
+  // Without the finer grid the image is brought to the camera's pixels first (the same average).
+  board.optics_supersampling = 1;
+  cv::minMaxLoc(render(kCam, nothing(pattern), board).image(inside), &lo, &hi);
+  EXPECT_NEAR(lo, 120, 1);
+  EXPECT_NEAR(hi, 120, 1);
+}
+
 TEST(Options, MotionBlurSmearsAlongItsDirectionOnly) {
   const marker::Pattern pattern(kObjectPayload);
   const SceneLandmark lm{&pattern, view_pose(1.0, 0.0)};
@@ -353,6 +436,8 @@ TEST(Scene, InvalidInputsAreNamed) {
   EXPECT_NE(message([](RenderOptions& o) { o.defocus_sigma_px = NAN; }).find("defocus_sigma_px"),
             std::string::npos);
   EXPECT_NE(message([](RenderOptions& o) { o.max_samples_per_axis = 4; }).find("max_samples_per_axis"),
+            std::string::npos);
+  EXPECT_NE(message([](RenderOptions& o) { o.optics_supersampling = 0; }).find("optics_supersampling"),
             std::string::npos);
   EXPECT_NE(message([](RenderOptions& o) {
               o.illumination_gradient = {1.5, 1.0};
