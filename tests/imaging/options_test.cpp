@@ -145,7 +145,7 @@ TEST(Options, SupersampledCameraSplitsEachPixel) {
   const camera::Camera fine = supersampled_camera(kCam, k);
   EXPECT_EQ(fine.width, kCam.width * k);
   EXPECT_EQ(fine.height, kCam.height * k);
-  for (const Eigen::Vector3d p : {Eigen::Vector3d(0.1, -0.2, 1.5), Eigen::Vector3d(-0.4, 0.3, 2.0)}) {
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0.1, -0.2, 1.5), Eigen::Vector3d(-0.4, 0.3, 2.0)}) {
     EXPECT_LT((fine.project(p) - (k * (kCam.project(p).array() + 0.5) - 0.5).matrix()).norm(), 1e-9);
   }
   EXPECT_THROW(supersampled_camera(kCam, 0), Error);
