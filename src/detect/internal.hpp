@@ -258,6 +258,27 @@ inline constexpr double kPhotometricBandToBlur = 8.0;
 // modules are 0.6 px) the QR symbol is one unknown grey in the photometric model, and its pixels and
 // the frame's are fitted; nearer, they are left out (docs/detect.md, "photometric pose").
 inline constexpr double kPhotometricQrLevelRadiusPx = 32.0;
+// The derivative along a pose step of a function of the landmark-plane point seen at `pixel`, from
+// its gradient `G` in the plane (per m) at `plane_point`: the pixel held fixed, the point moves with
+// the pose. The step (dt, w) is as pose::perturbed takes it (t + dt, exp(w) R); `plane_per_pixel` is
+// d(plane)/d(pixel) there. (The photometric fit's Jacobian; G = (1, 0) and (0, 1) give the point's
+// own derivative.)
+inline Eigen::Matrix<double, 1, 6> plane_gradient_along_pose(const Eigen::Matrix3d& K, const Eigen::Isometry3d& cam_T_landmark,
+                                                             const Eigen::Vector2d& pixel, const Eigen::Vector2d& plane_point,
+                                                             const Eigen::Matrix2d& plane_per_pixel, const Eigen::RowVector2d& G) {
+  // With P = R p + t the plane point's place in the camera frame, the step moves P by dP = dt + w x q,
+  // q = R p, and p by dp = -J_p J_u dP for the pixel to stay, J_p = d(plane)/d(pixel) and
+  // J_u = d(pixel)/dP = (K's top two rows - u K's third) / (K's third row . P). G dp is then
+  // -a . dt - a . (w x q) = -a . dt + (a x q) . w, with a = J_u^T J_p^T G^T.
+  const Eigen::Vector3d q = cam_T_landmark.linear().leftCols<2>() * plane_point;
+  const Eigen::Vector3d P = q + cam_T_landmark.translation();
+  const Eigen::RowVector2d b = G * plane_per_pixel;
+  const Eigen::Vector3d a =
+      ((b.x() * (K.row(0) - pixel.x() * K.row(2)) + b.y() * (K.row(1) - pixel.y() * K.row(2))) / K.row(2).dot(P)).transpose();
+  Eigen::Matrix<double, 1, 6> out;
+  out << -a.transpose(), a.cross(q).transpose();
+  return out;
+}
 // The image width (px) of the pattern's thinnest band (the frame's stroke, the margin) across its
 // most foreshortened direction, at the disc's centre.
 double thinnest_band_px(const Eigen::Matrix3d& K, const marker::Geometry& g, const Eigen::Isometry3d& cam_T_landmark);

@@ -203,6 +203,11 @@ using Basis = Eigen::Matrix<double, kLevels, 1>;
 struct Fractions {
   std::vector<double> ring, frame, bg, qr;
 };
+// A pixel's point in the landmark plane and d(plane)/d(pixel) there, for the pose's Jacobian.
+struct PlanePoint {
+  Eigen::Vector2d p;
+  Eigen::Matrix2d J;
+};
 
 constexpr int kGrad = 12;  // derivatives a pixel (Model::fractions)
 
@@ -238,7 +243,7 @@ struct Model {
   // Every footprint spread is sqrt(sigma^2 + 1/12) times a fixed factor, so each term's argument z
   // has dz/dsigma = -z sigma / (sigma^2 + 1/12).
   bool fractions(const Eigen::Isometry3d& T, double sigma, Fractions& fr, std::vector<double>* grad = nullptr,
-                 std::vector<Eigen::Vector2d>* plane = nullptr) const {
+                 std::vector<PlanePoint>* plane = nullptr) const {
     std::vector<double>&ring = fr.ring, &frame = fr.frame, &bg = fr.bg, &qr = fr.qr;
     const Eigen::Matrix3d R = T.linear();
     const Eigen::Matrix3d Hinv = plane_to_pixel(K, T).inverse();
@@ -267,7 +272,7 @@ struct Model {
       const double r = std::hypot(x, y);
       const double cr = r > 1e-12 ? x / r : 1, sr_ = r > 1e-12 ? y / r : 0;
       const double s_r = std::sqrt(std::max(1e-30, cr * cr * S(0, 0) + 2 * cr * sr_ * S(0, 1) + sr_ * sr_ * S(1, 1)));
-      if (plane) (*plane)[k] = Eigen::Vector2d(x, y);
+      if (plane) (*plane)[k] = {Eigen::Vector2d(x, y), J};
       // The footprint's variance along the tangent, for the circles' curvature: blurred, a disc of
       // radius rho is not Phi((rho - r) / s_r): the circle bends away from its tangent by
       // v^2 / (2 rho) at a tangential offset v, whose variance is s_t^2, so the blurred edge lies
@@ -478,7 +483,7 @@ struct Model {
   // Weighted residuals after the linear levels (basis()).
   bool residuals(const Eigen::Isometry3d& T, double sigma, Eigen::VectorXd& res, Fractions& fr,
                  Basis* levels = nullptr, std::vector<double>* dres_de = nullptr,
-                 std::vector<double>* grad = nullptr, std::vector<Eigen::Vector2d>* plane = nullptr) const {
+                 std::vector<double>* grad = nullptr, std::vector<PlanePoint>* plane = nullptr) const {
     if (!fractions(T, sigma, fr, grad, plane)) return false;
     const int n = static_cast<int>(px.size());
     Eigen::Matrix<double, kLevels, kLevels> A = Eigen::Matrix<double, kLevels, kLevels>::Zero();
@@ -672,12 +677,14 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   double cost = r.squaredNorm();
   double lambda = 1e-3;
   const int n = static_cast<int>(pixels.size());
-  Eigen::MatrixXd J(n, 7);
-  // J: the pose's 6 columns through the plane points (each pixel's plane point under the 6 perturbed
-  // homographies, times the model's gradient there), the blur's analytic (Model::fractions). r must
-  // hold the residuals at (T, sigma).
+  // (Row-major: the levels' projection below works a pixel's row at a time.)
+  Eigen::Matrix<double, Eigen::Dynamic, 7, Eigen::RowMajor> J(n, 7);
+  // J: the pose's 6 columns from the model's gradient in the plane, each pixel's plane point moving
+  // with the pose (plane_gradient_along_pose), the blur's from Model::fractions. r must hold the
+  // residuals at (T, sigma). (The pose's columns were finite differences through 6 perturbed
+  // homographies: 0.4-0.5 ms of the 5 ms photometric pose at 3 and 8 m, for the same columns.)
   std::vector<double> grad, dres;
-  std::vector<Eigen::Vector2d> plane;
+  std::vector<PlanePoint> plane;
   Basis lv;
   const auto jacobian = [&]() {
     if (!m.residuals(T, sigma, r, fr, &lv, &dres, &grad, &plane)) return false;
@@ -690,21 +697,12 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
       const Model::Nodes nd = m.nodes(k);
       c_bg[k] = lv(nd.i0) * (1 - nd.w) + lv(nd.i1) * nd.w;
     }
-    for (int j = 0; j < 6; ++j) {
-      pose::Vector6d d = pose::Vector6d::Zero();
-      const double h = j < 3 ? 1e-6 * T.translation().norm() : 1e-6;
-      d(j) = h;
-      const Eigen::Matrix3d Hj = plane_to_pixel(K, pose::perturbed(T, d)).inverse();
-      for (int k = 0; k < n; ++k) {
-        const Eigen::Vector3d w = Hj * Eigen::Vector3d(pixels[k].x(), pixels[k].y(), 1.0);
-        const double dx = (w.x() / w.z() - plane[k].x()) / h, dy = (w.y() / w.z() - plane[k].y()) / h;
-        const double* gk = grad.data() + kGrad * k;
-        J(k, j) = c_ring[k] * (gk[0] * dx + gk[1] * dy) + c_frame[k] * (gk[2] * dx + gk[3] * dy) +
-                  c_bg[k] * (gk[4] * dx + gk[5] * dy) + lv(7) * (gk[9] * dx + gk[10] * dy);
-      }
-    }
     for (int k = 0; k < n; ++k) {
       const double* gk = grad.data() + kGrad * k;
+      const PlanePoint& pp = plane[k];
+      const Eigen::RowVector2d G(c_ring[k] * gk[0] + c_frame[k] * gk[2] + c_bg[k] * gk[4] + lv(7) * gk[9],
+                                 c_ring[k] * gk[1] + c_frame[k] * gk[3] + c_bg[k] * gk[5] + lv(7) * gk[10]);
+      J.row(k).head<6>() = plane_gradient_along_pose(K, T, pixels[k].cast<double>(), pp.p, pp.J, G);
       J(k, 6) = c_ring[k] * gk[6] + c_frame[k] * gk[7] + c_bg[k] * gk[8] + lv(7) * gk[11];
     }
     // The levels follow the pose and the blur (variable projection): to first order the columns

@@ -54,6 +54,56 @@ const int kMaxPixels = Options{}.photometric_max_pixels;
 // model's single paper and ink levels are wrong by up to 15% at the disc's sides and the pose tilts
 // to explain it; with it (`shading`, the detector's choice for rings of 40 px and more) the gradient
 // is absorbed. Measured: median 0.020 deg with shading against 0.138 deg without.
+// The fit's Jacobian moves each pixel's plane point with the pose analytically: against central
+// differences through the perturbed pose's homography (the pixel's ray met again), at views near
+// and far, head-on and at 70 deg, over the disc and beyond its rim, with a camera matrix that has
+// skew and an off-centre principal point.
+TEST(Photometric, APixelsPlanePointMovesWithThePoseAsTheHomographySays) {
+  Eigen::Matrix3d K;
+  K << 800, 1.5, 300, 0, 790, 260, 0, 0, 1;
+  camera::Camera cam = camera::paper_camera();
+  cam.K = K;
+  // The plane point seen at `pixel` under T, and d(plane)/d(pixel) there by differences.
+  const auto plane_point = [&](const Eigen::Isometry3d& T, const Eigen::Vector2d& pixel) {
+    Eigen::Matrix3d H;
+    H << T.linear().leftCols<2>(), T.translation();
+    const Eigen::Vector3d w = (K * H).inverse() * pixel.homogeneous();
+    return Eigen::Vector2d(w.head<2>() / w.z());
+  };
+  int checked = 0;
+  double worst = 0;
+  for (const double dist : {0.4, 3.0, 15.0}) {
+    for (const double yaw : {0.0, 35.0, 70.0}) {
+      const Eigen::Isometry3d T = imaging::view_pose(dist, yaw * M_PI / 180, 0.2, 0.4, {25, -15}, &cam);
+      for (const Eigen::Vector2d& at : {Eigen::Vector2d(0, 0), Eigen::Vector2d(0.06, -0.03), Eigen::Vector2d(-0.1, 0.09)}) {
+        const Eigen::Vector3d c = K * (T * Eigen::Vector3d(at.x(), at.y(), 0));
+        const Eigen::Vector2d pixel = c.head<2>() / c.z();
+        const Eigen::Vector2d p = plane_point(T, pixel);
+        ASSERT_LT((p - at).norm(), 1e-9);
+        constexpr double e = 1e-3;  // (px)
+        Eigen::Matrix2d Jp;
+        for (int i = 0; i < 2; ++i) {
+          Jp.col(i) = (plane_point(T, pixel + e * Eigen::Vector2d::Unit(i)) - plane_point(T, pixel - e * Eigen::Vector2d::Unit(i))) / (2 * e);
+        }
+        Eigen::Matrix<double, 2, 6> D;
+        D.row(0) = plane_gradient_along_pose(K, T, pixel, p, Jp, Eigen::RowVector2d(1, 0));
+        D.row(1) = plane_gradient_along_pose(K, T, pixel, p, Jp, Eigen::RowVector2d(0, 1));
+        for (int j = 0; j < 6; ++j) {
+          const double h = j < 3 ? 1e-5 * dist : 1e-5;
+          const pose::Vector6d d = h * pose::Vector6d::Unit(j);
+          const Eigen::Vector2d fd = (plane_point(pose::perturbed(T, d), pixel) - plane_point(pose::perturbed(T, -d), pixel)) / (2 * h);
+          const double scale = std::max(1.0, fd.norm());
+          worst = std::max(worst, (D.col(j) - fd).norm() / scale);
+          EXPECT_LT((D.col(j) - fd).norm(), 1e-6 * scale) << "dist " << dist << " yaw " << yaw << " column " << j;
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(checked, 162);
+  std::printf("plane point's Jacobian against differences: worst %.2e (relative)\n", worst);
+}
+
 TEST(Photometric, UnevenLightIsAbsorbedByTheShadingLevels) {
   View v;
   std::vector<double> with, without;
