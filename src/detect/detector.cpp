@@ -513,10 +513,13 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         }
         // A sharp image's pixels are squares, not Gaussians, to the model (kPhotometricPixelBoxBelowPx).
         const bool pixel_box = options.photometric_pixel_box && blur_px < internal::kPhotometricPixelBoxBelowPx;
-        const auto fit = [&](const std::vector<Eigen::Vector2i>& px, const Eigen::Isometry3d& initial, double sigma0,
-                             int max_iterations) {
-          return internal::refine_photometric(gray, camera.K, g, px, contrast, initial, sigma0, shading, qr_level,
-                                              max_iterations, 8, internal::kPhotometricConverged, pixel_box);
+        const auto fit = [&](const std::vector<Eigen::Vector2i>& px, const Eigen::Isometry3d& initial,
+                             double sigma0, int max_iterations) {
+          return internal::refine_photometric(gray, camera.K, g, px, contrast, initial, sigma0,
+                                              {.shading = shading,
+                                               .qr_level = qr_level,
+                                               .max_iterations = max_iterations,
+                                               .pixel_box = pixel_box});
         };
         const auto refine = [&](const Eigen::Isometry3d& initial, double sigma0) {
           if (!subsample.empty()) {

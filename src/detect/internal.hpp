@@ -263,9 +263,9 @@ inline constexpr double kPhotometricQrLevelRadiusPx = 32.0;
 // the pose. The step (dt, w) is as pose::perturbed takes it (t + dt, exp(w) R); `plane_per_pixel` is
 // d(plane)/d(pixel) there. (The photometric fit's Jacobian; G = (1, 0) and (0, 1) give the point's
 // own derivative.)
-inline Eigen::Matrix<double, 1, 6> plane_gradient_along_pose(const Eigen::Matrix3d& K, const Eigen::Isometry3d& cam_T_landmark,
-                                                             const Eigen::Vector2d& pixel, const Eigen::Vector2d& plane_point,
-                                                             const Eigen::Matrix2d& plane_per_pixel, const Eigen::RowVector2d& G) {
+inline Eigen::Matrix<double, 1, 6> plane_gradient_along_pose(
+    const Eigen::Matrix3d& K, const Eigen::Isometry3d& cam_T_landmark, const Eigen::Vector2d& pixel,
+    const Eigen::Vector2d& plane_point, const Eigen::Matrix2d& plane_per_pixel, const Eigen::RowVector2d& G) {
   // With P = R p + t the plane point's place in the camera frame, the step moves P by dP = dt + w x q,
   // q = R p, and p by dp = -J_p J_u dP for the pixel to stay, J_p = d(plane)/d(pixel) and
   // J_u = d(pixel)/dP = (K's top two rows - u K's third) / (K's third row . P). G dp is then
@@ -274,7 +274,9 @@ inline Eigen::Matrix<double, 1, 6> plane_gradient_along_pose(const Eigen::Matrix
   const Eigen::Vector3d P = q + cam_T_landmark.translation();
   const Eigen::RowVector2d b = G * plane_per_pixel;
   const Eigen::Vector3d a =
-      ((b.x() * (K.row(0) - pixel.x() * K.row(2)) + b.y() * (K.row(1) - pixel.y() * K.row(2))) / K.row(2).dot(P)).transpose();
+      ((b.x() * (K.row(0) - pixel.x() * K.row(2)) + b.y() * (K.row(1) - pixel.y() * K.row(2))) /
+       K.row(2).dot(P))
+          .transpose();
   Eigen::Matrix<double, 1, 6> out;
   out << -a.transpose(), a.cross(q).transpose();
   return out;
@@ -317,18 +319,26 @@ struct PhotometricResult {
   int tried_steps = 0;  // the steps evaluated (accepted or not): one residual evaluation each
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();  // pose, scaled by noise_variance
 };
+// What refine_photometric models and how long it fits.
+struct PhotometricOptions {
+  bool shading = false;  // a light gradient across the disc among the linear levels
+  // The QR symbol as a square of one more unknown level (for pixels from
+  // photometric_pixels(..., qr_level = true)).
+  bool qr_level = false;
+  int max_iterations = 6;
+  int background_sectors = 8;  // 1..8: the surroundings' levels around the rim (1: one level for all)
+  double converged = kPhotometricConverged;  // noise variances (0: until no step decreases the cost)
+  // Each pixel's footprint its square blurred (pixel_footprint_cdf), not a Gaussian of the same
+  // variance; the blur may then fall to 0.01 px.
+  bool pixel_box = false;
+};
 // The pose (and blur) that best predicts the pixels of the printed disc from the known pattern
-// (photometric.cpp's header); `contrast` = paper - ink (grey levels) sets the robust weight;
-// `shading`: a light gradient across the disc among the linear levels; `qr_level`: the QR symbol
-// as a square of one more unknown level (for pixels from photometric_pixels(..., qr_level = true));
-// `background_sectors` (1..8): the surroundings' levels around the rim (1: one level for all);
-// `converged`: kPhotometricConverged; `pixel_box`: each pixel's footprint its square blurred
-// (pixel_footprint_cdf), not a Gaussian of the same variance, and the blur may fall to 0.01 px.
+// (photometric.cpp's header), from `initial` and a blur of sigma_px; `contrast` = paper - ink (grey
+// levels) sets the robust weight. Throws qrl::Error for background_sectors outside 1..8.
 PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                      const std::vector<Eigen::Vector2i>& pixels, double contrast,
-                                     const Eigen::Isometry3d& initial, double sigma_px, bool shading,
-                                     bool qr_level = false, int max_iterations = 6, int background_sectors = 8,
-                                     double converged = kPhotometricConverged, bool pixel_box = false);
+                                     const Eigen::Isometry3d& initial, double sigma_px,
+                                     const PhotometricOptions& options = {});
 // The image's blur (Gaussian sigma, px) measured on the ring's outer edge (read.cpp).
 double estimate_blur(const cv::Mat& gray, const Ellipse& outer);
 

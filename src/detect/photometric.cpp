@@ -630,21 +630,21 @@ std::vector<Eigen::Vector2i> photometric_pixels(const cv::Mat& gray, const Eigen
 
 PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d& K, const marker::Geometry& g,
                                      const std::vector<Eigen::Vector2i>& pixels, double contrast,
-                                     const Eigen::Isometry3d& initial, double sigma_px, bool shading,
-                                     bool qr_level, int max_iterations, int background_sectors, double converged,
-                                     bool pixel_box) {
+                                     const Eigen::Isometry3d& initial, double sigma_px,
+                                     const PhotometricOptions& options) {
+  const bool shading = options.shading, pixel_box = options.pixel_box;
   PhotometricResult out;
-  if (pixels.size() < 30 || initial.translation().z() <= 0) return out;
-  if (background_sectors < 1 || background_sectors > kMaxBgSectors) {
+  if (options.background_sectors < 1 || options.background_sectors > kMaxBgSectors) {
     throw qrl::Error("refine_photometric: background_sectors must be 1.." + std::to_string(kMaxBgSectors));
   }
+  if (pixels.size() < 30 || initial.translation().z() <= 0) return out;
   Model m{gray, K, g, pixels};
-  m.sectors = background_sectors;
+  m.sectors = options.background_sectors;
   m.huber = std::max(2.0, 0.06 * contrast);
   m.grey.reserve(pixels.size());
   for (const auto& p : pixels) m.grey.push_back(gray.at<uint8_t>(p.y(), p.x()));
   m.shading = shading;
-  m.qr_level = qr_level;
+  m.qr_level = options.qr_level;
   m.pixel_box = pixel_box;
   if (shading) {
     const Eigen::Vector3d c = K * initial.translation();
@@ -740,7 +740,8 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   // is not tried: at the optimum every try failed (a fit's last iteration took 8 residual
   // evaluations, each at a larger damping, for a predicted gain of 5e-4 noise variances).
   const double dof = std::max(1, n - 10);
-  for (int iter = 0; iter < max_iterations; ++iter) {
+  const double converged = options.converged;
+  for (int iter = 0; iter < options.max_iterations; ++iter) {
     if (!jacobian()) return out;
     A = J.transpose() * J;
     have_A = true;

@@ -75,7 +75,8 @@ TEST(Photometric, APixelsPlanePointMovesWithThePoseAsTheHomographySays) {
   for (const double dist : {0.4, 3.0, 15.0}) {
     for (const double yaw : {0.0, 35.0, 70.0}) {
       const Eigen::Isometry3d T = imaging::view_pose(dist, yaw * M_PI / 180, 0.2, 0.4, {25, -15}, &cam);
-      for (const Eigen::Vector2d& at : {Eigen::Vector2d(0, 0), Eigen::Vector2d(0.06, -0.03), Eigen::Vector2d(-0.1, 0.09)}) {
+      for (const Eigen::Vector2d& at :
+           {Eigen::Vector2d(0, 0), Eigen::Vector2d(0.06, -0.03), Eigen::Vector2d(-0.1, 0.09)}) {
         const Eigen::Vector3d c = K * (T * Eigen::Vector3d(at.x(), at.y(), 0));
         const Eigen::Vector2d pixel = c.head<2>() / c.z();
         const Eigen::Vector2d p = plane_point(T, pixel);
@@ -83,7 +84,9 @@ TEST(Photometric, APixelsPlanePointMovesWithThePoseAsTheHomographySays) {
         constexpr double e = 1e-3;  // (px)
         Eigen::Matrix2d Jp;
         for (int i = 0; i < 2; ++i) {
-          Jp.col(i) = (plane_point(T, pixel + e * Eigen::Vector2d::Unit(i)) - plane_point(T, pixel - e * Eigen::Vector2d::Unit(i))) / (2 * e);
+          Jp.col(i) = (plane_point(T, pixel + e * Eigen::Vector2d::Unit(i)) -
+                       plane_point(T, pixel - e * Eigen::Vector2d::Unit(i))) /
+                      (2 * e);
         }
         Eigen::Matrix<double, 2, 6> D;
         D.row(0) = plane_gradient_along_pose(K, T, pixel, p, Jp, Eigen::RowVector2d(1, 0));
@@ -91,10 +94,13 @@ TEST(Photometric, APixelsPlanePointMovesWithThePoseAsTheHomographySays) {
         for (int j = 0; j < 6; ++j) {
           const double h = j < 3 ? 1e-5 * dist : 1e-5;
           const pose::Vector6d d = h * pose::Vector6d::Unit(j);
-          const Eigen::Vector2d fd = (plane_point(pose::perturbed(T, d), pixel) - plane_point(pose::perturbed(T, -d), pixel)) / (2 * h);
+          const Eigen::Vector2d fd =
+              (plane_point(pose::perturbed(T, d), pixel) - plane_point(pose::perturbed(T, -d), pixel)) /
+              (2 * h);
           const double scale = std::max(1.0, fd.norm());
           worst = std::max(worst, (D.col(j) - fd).norm() / scale);
-          EXPECT_LT((D.col(j) - fd).norm(), 1e-6 * scale) << "dist " << dist << " yaw " << yaw << " column " << j;
+          EXPECT_LT((D.col(j) - fd).norm(), 1e-6 * scale)
+              << "dist " << dist << " yaw " << yaw << " column " << j;
           ++checked;
         }
       }
@@ -119,7 +125,8 @@ TEST(Photometric, UnevenLightIsAbsorbedByTheShadingLevels) {
     const Eigen::Isometry3d start = nudged(truth);
     const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 1.5, kMaxPixels);
     for (bool shading : {true, false}) {
-      const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 200, start, 1.5, shading);
+      const PhotometricResult p =
+          refine_photometric(r.image, v.cam.K, v.g, pixels, 200, start, 1.5, {.shading = shading});
       ASSERT_TRUE(p.ok) << "roll " << roll;
       (shading ? with : without).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
     }
@@ -147,7 +154,8 @@ TEST(Photometric, FitsTheBlurItIsShown) {
     const Eigen::Isometry3d start = nudged(truth);
     const double sigma0 = blur + 0.7;
     const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, sigma0, kMaxPixels);
-    const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 200, start, sigma0, true);
+    const PhotometricResult p =
+        refine_photometric(r.image, v.cam.K, v.g, pixels, 200, start, sigma0, {.shading = true});
     ASSERT_TRUE(p.ok) << "blur " << blur;
     EXPECT_NEAR(p.sigma_px, blur, 0.1 * blur + 0.05) << "blur " << blur;
     EXPECT_LT(deg(pose::rotation_error(p.cam_T_landmark, truth)), 0.08) << "blur " << blur;
@@ -176,7 +184,8 @@ TEST(Photometric, FarCodeAsOneGreyAddsTheFrameToTheFit) {
         const Eigen::Isometry3d start = far_start(truth, v.cam);
         for (bool qr_level : {true, false}) {
           const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 0.5, kMaxPixels, qr_level);
-          const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 0.5, false, qr_level);
+          const PhotometricResult p =
+              refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 0.5, {.qr_level = qr_level});
           ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll;
           (qr_level ? err_with : err_without).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
         }
@@ -255,8 +264,8 @@ TEST(Photometric, ASharpImagesPixelsAreSquares) {
         const Eigen::Isometry3d start = far_start(truth, v.cam);
         const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 0.0, kMaxPixels, true);
         for (bool box : {true, false}) {
-          const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 0.0, false, true, 6, 8,
-                                                         kPhotometricConverged, box);
+          const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 0.0,
+                                                         {.qr_level = true, .pixel_box = box});
           ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll;
           (box ? err_box : err_gauss).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
           if (box) {
@@ -291,9 +300,11 @@ TEST(Photometric, AConvergedFitTriesNoStepItCannotUse) {
         const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
         const Eigen::Isometry3d start = far_start(truth, v.cam);
         const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 1, kMaxPixels, true);
-        const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 1, false, true, 30);
+        const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 1,
+                                                       {.qr_level = true, .max_iterations = 30});
         const PhotometricResult full =
-            refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 1, false, true, 30, 8, 0.0);
+            refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 1,
+                               {.qr_level = true, .max_iterations = 30, .converged = 0.0});
         ASSERT_TRUE(p.ok && full.ok) << dist << " m, yaw " << yaw << ", roll " << roll;
         EXPECT_LT(p.iterations, 30) << dist << " m, yaw " << yaw << ": did not converge";
         EXPECT_LE(p.tried_steps - p.iterations, 1) << dist << " m, yaw " << yaw << ", roll " << roll;
@@ -331,7 +342,8 @@ TEST(Photometric, AFarBlurredRingIsNotTakenForASmallerOne) {
         const Eigen::Isometry3d& truth = r.truth[0].cam_T_landmark;
         const Eigen::Isometry3d start = far_start(truth, v.cam);
         const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 2, kMaxPixels, true);
-        const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 2, false, true, 20);
+        const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 2,
+                                                       {.qr_level = true, .max_iterations = 20});
         ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll;
         range_err.push_back(100 * std::abs(p.cam_T_landmark.translation().norm() / truth.translation().norm() - 1));
       }
@@ -369,7 +381,8 @@ TEST(Photometric, BackgroundLevelsAroundTheRimFollowDarkAndLightSurroundings) {
         // (Ring radius 17-24 px: the code as one grey, as the detector fits it there.)
         const auto pixels = photometric_pixels(r.image, v.cam.K, v.g, start, 1.0, kMaxPixels, true);
         for (int sectors : {8, 1}) {
-          const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 1.0, false, true, 6, sectors);
+          const PhotometricResult p = refine_photometric(r.image, v.cam.K, v.g, pixels, 190, start, 1.0,
+                                                         {.qr_level = true, .background_sectors = sectors});
           ASSERT_TRUE(p.ok) << dist << " m, yaw " << yaw << ", roll " << roll << ", " << sectors << " levels";
           (sectors == 8 ? err8 : err1).push_back(deg(pose::rotation_error(p.cam_T_landmark, truth)));
         }
@@ -380,8 +393,9 @@ TEST(Photometric, BackgroundLevelsAroundTheRimFollowDarkAndLightSurroundings) {
   EXPECT_LT(max8, 0.5 * max1);
   EXPECT_LT(max8, 0.6);
   const imaging::Rendered any = v.render(5.0, 30, 15, {});
-  EXPECT_THROW(refine_photometric(any.image, v.cam.K, v.g, std::vector<Eigen::Vector2i>(100, Eigen::Vector2i(320, 240)), 190,
-                                  any.truth[0].cam_T_landmark, 1.0, false, true, 6, 9),
+  EXPECT_THROW(refine_photometric(
+                   any.image, v.cam.K, v.g, std::vector<Eigen::Vector2i>(100, Eigen::Vector2i(320, 240)), 190,
+                   any.truth[0].cam_T_landmark, 1.0, {.qr_level = true, .background_sectors = 9}),
                qrl::Error);
 }
 
