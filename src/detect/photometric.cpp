@@ -671,23 +671,37 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   // box a sharp image's blur is 0, and the fit may take it there.
   const double sigma_min = pixel_box ? kPixelBoxMinSigma : 0.05;
   double sigma = std::max(0.3, sigma_px);
-  Fractions fr;
-  Eigen::VectorXd r, r2;
-  if (!m.residuals(T, sigma, r, fr)) return out;
+  // The model at (T, sigma) with what the Jacobian takes from it, and the same at a step being
+  // tried: every step is evaluated with the model's gradient, so that an accepted one (nearly all
+  // are) needs no second evaluation for the next Jacobian. (Each iteration was one evaluation with
+  // the gradient and one without: 2.5 units of the one without where this is 1.5.)
+  struct Eval {
+    Fractions fr;
+    Eigen::VectorXd r;
+    Basis lv;
+    std::vector<double> dres, grad;
+    std::vector<PlanePoint> plane;
+    bool at(const Model& m, const Eigen::Isometry3d& T, double sigma) {
+      return m.residuals(T, sigma, r, fr, &lv, &dres, &grad, &plane);
+    }
+  };
+  Eval now, next;
+  if (!now.at(m, T, sigma)) return out;
+  const Fractions& fr = now.fr;
+  const Eigen::VectorXd& r = now.r;
+  const Basis& lv = now.lv;
+  const std::vector<double>&dres = now.dres, &grad = now.grad;
+  const std::vector<PlanePoint>& plane = now.plane;
   double cost = r.squaredNorm();
   double lambda = 1e-3;
   const int n = static_cast<int>(pixels.size());
   // (Row-major: the levels' projection below works a pixel's row at a time.)
   Eigen::Matrix<double, Eigen::Dynamic, 7, Eigen::RowMajor> J(n, 7);
-  // J: the pose's 6 columns from the model's gradient in the plane, each pixel's plane point moving
-  // with the pose (plane_gradient_along_pose), the blur's from Model::fractions. r must hold the
-  // residuals at (T, sigma). (The pose's columns were finite differences through 6 perturbed
-  // homographies: 0.4-0.5 ms of the 5 ms photometric pose at 3 and 8 m, for the same columns.)
-  std::vector<double> grad, dres;
-  std::vector<PlanePoint> plane;
-  Basis lv;
+  // J at (T, sigma), from `now`: the pose's 6 columns from the model's gradient in the plane, each
+  // pixel's plane point moving with the pose (plane_gradient_along_pose), the blur's from
+  // Model::fractions. (The pose's columns were finite differences through 6 perturbed homographies:
+  // 0.4-0.5 ms of the 5 ms photometric pose at 3 and 8 m, for the same columns.)
   const auto jacobian = [&]() {
-    if (!m.residuals(T, sigma, r, fr, &lv, &dres, &grad, &plane)) return false;
     // d(model)/d(fraction) per pixel: each ink's level (with its shading), the background's.
     std::vector<double> c_ring(n), c_frame(n), c_bg(n);
     for (int k = 0; k < n; ++k) {
@@ -730,7 +744,6 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
       J.row(k) -= a.d.transpose() * X.topRows<kBg0>() + a.b0 * X.row(a.s0) + a.b1 * X.row(a.s1);
     }
     for (int k = 0; k < n; ++k) J.row(k) *= dres[k];
-    return true;
   };
   Eigen::Matrix<double, 7, 7> A;
   bool have_A = false;
@@ -742,7 +755,7 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   const double dof = std::max(1, n - 10);
   const double converged = options.converged;
   for (int iter = 0; iter < options.max_iterations; ++iter) {
-    if (!jacobian()) return out;
+    jacobian();
     A = J.transpose() * J;
     have_A = true;
     const Eigen::Matrix<double, 7, 1> gradient = J.transpose() * r;
@@ -760,12 +773,12 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
       const Eigen::Isometry3d Tn = pose::perturbed(T, step.head<6>());
       const double sn = std::clamp(sigma + step(6), sigma_min, 6.0);
       ++out.tried_steps;
-      if (m.residuals(Tn, sn, r2, fr) && r2.squaredNorm() < cost) {
-        done = cost - r2.squaredNorm() < converged * cost / dof;
+      if (next.at(m, Tn, sn) && next.r.squaredNorm() < cost) {
+        done = cost - next.r.squaredNorm() < converged * cost / dof;
         T = Tn;
         sigma = sn;
-        r = r2;
-        cost = r2.squaredNorm();
+        std::swap(now, next);
+        cost = r.squaredNorm();
         lambda = std::max(1e-9, lambda * 0.3);
         improved = true;
         out.iterations = iter + 1;
@@ -778,7 +791,7 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   // The covariance from the last iteration's J^T J (at the pose, or one small step away: not
   // recomputed).
   if (!have_A) {
-    if (!jacobian()) return out;
+    jacobian();
     A = J.transpose() * J;
   }
   Eigen::FullPivLU<Eigen::Matrix<double, 7, 7>> lu(A);
