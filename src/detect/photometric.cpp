@@ -250,8 +250,8 @@ struct Model {
     ring.resize(px.size());
     frame.resize(px.size());
     bg.resize(px.size());
-    qr.assign(px.size(), 0.0);
-    if (grad) grad->assign(kGrad * px.size(), 0.0);
+    qr.resize(px.size());
+    if (grad) grad->resize(kGrad * px.size());  // (every pixel's kGrad numbers are written below)
     if (plane) plane->resize(px.size());
     const double s2 = sigma * sigma + 1.0 / 12;
     const double q = -sigma / s2;  // dz/dsigma = q z
@@ -510,6 +510,32 @@ struct Model {
   }
 };
 
+// The model at (T, sigma) with what the Jacobian takes from it (Model::residuals' outputs), for the
+// fit's pose and for a step being tried: every step is evaluated with the model's gradient, so that
+// an accepted one (nearly all are) needs no second evaluation for the next Jacobian. (Each
+// iteration was one evaluation with the gradient and one without.)
+struct Eval {
+  Fractions fr;
+  Eigen::VectorXd r;
+  Basis lv;
+  std::vector<double> dres, grad;
+  std::vector<PlanePoint> plane;
+  bool at(const Model& m, const Eigen::Isometry3d& T, double sigma) {
+    return m.residuals(T, sigma, r, fr, &lv, &dres, &grad, &plane);
+  }
+};
+// refine_photometric's buffers, kept per thread from call to call: at 4800 pixels the gradients
+// alone are 0.46 MB, and fresh buffers of that size are fresh pages (glibc maps them, or trims the
+// heap they were freed to), whose faults took a tenth of a 3 m frame's detection.
+struct Workspace {
+  Eval now, next;
+  std::vector<double> J, c_ring, c_frame, c_bg;
+};
+Workspace& workspace() {
+  thread_local Workspace ws;
+  return ws;
+}
+
 }  // namespace
 
 double pixel_footprint_cdf(double d, double a, double b, double s, double* density, double* d_ds) {
@@ -671,21 +697,8 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   // box a sharp image's blur is 0, and the fit may take it there.
   const double sigma_min = pixel_box ? kPixelBoxMinSigma : 0.05;
   double sigma = std::max(0.3, sigma_px);
-  // The model at (T, sigma) with what the Jacobian takes from it, and the same at a step being
-  // tried: every step is evaluated with the model's gradient, so that an accepted one (nearly all
-  // are) needs no second evaluation for the next Jacobian. (Each iteration was one evaluation with
-  // the gradient and one without: 2.5 units of the one without where this is 1.5.)
-  struct Eval {
-    Fractions fr;
-    Eigen::VectorXd r;
-    Basis lv;
-    std::vector<double> dres, grad;
-    std::vector<PlanePoint> plane;
-    bool at(const Model& m, const Eigen::Isometry3d& T, double sigma) {
-      return m.residuals(T, sigma, r, fr, &lv, &dres, &grad, &plane);
-    }
-  };
-  Eval now, next;
+  Workspace& ws = workspace();
+  Eval &now = ws.now, &next = ws.next;
   if (!now.at(m, T, sigma)) return out;
   const Fractions& fr = now.fr;
   const Eigen::VectorXd& r = now.r;
@@ -696,14 +709,16 @@ PhotometricResult refine_photometric(const cv::Mat& gray, const Eigen::Matrix3d&
   double lambda = 1e-3;
   const int n = static_cast<int>(pixels.size());
   // (Row-major: the levels' projection below works a pixel's row at a time.)
-  Eigen::Matrix<double, Eigen::Dynamic, 7, Eigen::RowMajor> J(n, 7);
+  ws.J.resize(7 * static_cast<std::size_t>(n));
+  Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 7, Eigen::RowMajor>> J(ws.J.data(), n, 7);
   // J at (T, sigma), from `now`: the pose's 6 columns from the model's gradient in the plane, each
   // pixel's plane point moving with the pose (plane_gradient_along_pose), the blur's from
   // Model::fractions. (The pose's columns were finite differences through 6 perturbed homographies:
   // 0.4-0.5 ms of the 5 ms photometric pose at 3 and 8 m, for the same columns.)
   const auto jacobian = [&]() {
     // d(model)/d(fraction) per pixel: each ink's level (with its shading), the background's.
-    std::vector<double> c_ring(n), c_frame(n), c_bg(n);
+    std::vector<double>&c_ring = ws.c_ring, &c_frame = ws.c_frame, &c_bg = ws.c_bg;
+    c_ring.resize(n), c_frame.resize(n), c_bg.resize(n);
     for (int k = 0; k < n; ++k) {
       const double light = shading ? lv(5) * m.du[k] + lv(6) * m.dv[k] : 0.0;
       c_ring[k] = lv(3) + light;
