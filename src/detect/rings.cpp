@@ -263,6 +263,20 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   // Level 0 is smoothed for the threshold only (sensor noise would fray the contours); the higher
   // levels are smoothed by the pyramid itself. Edges are always measured on the original image.
   cv::Mat level = gray;
+  // The levels' images and the threshold's buffers, kept per thread from frame to frame (cv::Mat's
+  // create() reuses a buffer of the same size): freed and made again every frame, these image-sized
+  // buffers came back as fresh pages whenever the heap had been trimmed in between, as a landmark
+  // frame's later stages make it (400-500 page faults a frame, up to 4 ms where faults are slow).
+  struct Scratch {
+    cv::Mat smoothed, bin, mean;
+    std::vector<cv::Mat> pyramid;
+  };
+  thread_local Scratch scratch;
+  const auto next_level = [&](int L) {
+    if (scratch.pyramid.size() <= static_cast<std::size_t>(L)) scratch.pyramid.resize(L + 1);
+    cv::pyrDown(L == 0 ? gray : level, scratch.pyramid[L]);
+    level = scratch.pyramid[L];
+  };
   // A level covers outer radii [rmin, 1.15 rmax] 2^L px; one wholly outside the searched range
   // [min_ring_radius_px, max_ring_radius_px] is skipped (its pyramid image is still made, for the
   // next), and coarse candidates outside it are dropped.
@@ -321,15 +335,12 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     }
     if (skipped(L, rmin, rmax)) {
       if (top) break;
-      cv::Mat next;
-      cv::pyrDown(L == 0 ? gray : level, next);
-      level = next;
+      next_level(L);
       continue;
     }
     if (L == 0) {  // (into its own buffer: `level` still shares the caller's image)
-      cv::Mat smoothed;
-      cv::GaussianBlur(gray, smoothed, cv::Size(3, 3), 0.8);
-      level = smoothed;
+      cv::GaussianBlur(gray, scratch.smoothed, cv::Size(3, 3), 0.8);
+      level = scratch.smoothed;
     }
     // Level 0 is thresholded twice: with the level's block, and with a block sized for the small
     // rings only (under kSmallRingRadius px), which only level 0 sees. Far away (5-12 m) the large
@@ -342,7 +353,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     for (int pass = 0; pass < (small_pass ? 2 : 1); ++pass) {
       if (pass == 1) first_pass_end = coarse.size();
       const double rmax_pass = pass == 0 ? rmax : kSmallRingRadius;
-      cv::Mat bin, mean;
+      cv::Mat &bin = scratch.bin, &mean = scratch.mean;
       const int block = 2 * static_cast<int>(std::ceil(rmax_pass)) + 1;
       dark_against_mean(level, bin, std::min(block, 2 * (std::min(level.cols, level.rows) / 2) - 1), 8, mean);
       // Outer contours of dark components, and their holes: the ring's hole (its inner edge) stays a
@@ -415,9 +426,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       }
     }
     if (top) break;
-    cv::Mat next;
-    cv::pyrDown(L == 0 ? gray : level, next);
-    level = next;
+    next_level(L);
   }
 
   // --- refine each on the full-resolution image, largest first: landmarks do not nest, so a
