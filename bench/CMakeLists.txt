@@ -1,7 +1,7 @@
 file(GLOB bench_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp")
 if(bench_sources)
-  add_executable(qrl_bench ${bench_sources})
-  target_link_libraries(qrl_bench PRIVATE qrlandmark benchmark::benchmark benchmark::benchmark_main qrl_build_flags
+  add_executable(qrl_bench ${bench_sources} main.cpp)
+  target_link_libraries(qrl_bench PRIVATE qrlandmark benchmark::benchmark qrl_build_flags
                         opencv_calib3d)
   if(QRL_HAVE_APRILTAG)
     target_link_libraries(qrl_bench PRIVATE apriltag::apriltag)

@@ -46,6 +46,9 @@ int main(int argc, char** argv) {
   // Images are untrusted: OpenCV refuses a header announcing more pixels than this before allocating
   // (its default, 2^30, lets a 30000 x 30000 header allocate 900 MB). 10^8 = a 100-megapixel photo.
   ::setenv("OPENCV_IO_MAX_IMAGE_PIXELS", "100000000", /*overwrite=*/0);
+  // Frame after frame (locate on a video or a folder, the evaluations): a frame's freed memory kept
+  // for the next, not returned and faulted in again (qrl::keep_heap_for_frames).
+  qrl::keep_heap_for_frames();
   CLI::App app{"qrlandmark: QR-code artificial landmarks for indoor service robots"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "qrlandmark 0.1.0");
