@@ -21,11 +21,11 @@ class Error : public std::runtime_error {
 
 // For a process that detects frame after frame: sets the C allocator (glibc's) to keep the memory
 // a frame frees for the next, instead of returning it to the system and taking it back as fresh
-// pages (page faults: up to 4 ms a 640 x 480 frame where they are slow, as on a loaded or
-// virtualised machine; docs/detect.md, "time"). Process-wide, so it is the application's call:
-// the library never makes it; `qrlandmark` and the benchmarks do at start. The process then keeps
-// up to 64 MB of freed memory. Returns false (and changes nothing) under another allocator or a
-// sanitiser's.
+// pages (140-270 page faults a 640 x 480 landmark frame; up to 4.6 ms where faults are slow, as at
+// times on a virtualised machine; docs/detect.md, "Time: the heap from frame to frame").
+// Process-wide, so it is the application's call: the library never makes it; `qrlandmark` and the
+// benchmarks do at start. The process then keeps up to 64 MB of freed memory. Returns false (and
+// changes nothing) under another allocator or a sanitiser's.
 bool keep_heap_for_frames();
 
 // Thrown by command-line parsing helpers for a bad option value (exit code 2 in the CLI).

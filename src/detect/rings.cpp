@@ -264,9 +264,10 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   // levels are smoothed by the pyramid itself. Edges are always measured on the original image.
   cv::Mat level = gray;
   // The levels' images and the threshold's buffers, kept per thread from frame to frame (cv::Mat's
-  // create() reuses a buffer of the same size): freed and made again every frame, these image-sized
-  // buffers came back as fresh pages whenever the heap had been trimmed in between, as a landmark
-  // frame's later stages make it (400-500 page faults a frame, up to 4 ms where faults are slow).
+  // create() reuses a buffer of the same size; the threshold's, shared by the levels, are made again
+  // at each level's size): freed and made again every frame, these image-sized buffers came back as
+  // fresh pages whenever the heap had been trimmed in between, as a landmark frame's later stages
+  // make it (at 3 m 400 page faults a frame before, 270 with these kept).
   struct Scratch {
     cv::Mat smoothed, bin, mean;
     std::vector<cv::Mat> pyramid;

@@ -50,20 +50,16 @@ double deg(double rad) { return rad * 180 / M_PI; }
 // The detector's pixel budget for the fit.
 const int kMaxPixels = Options{}.photometric_max_pixels;
 
-// Near with uneven light (+-30% across the image): without the light gradient among the levels the
-// model's single paper and ink levels are wrong by up to 15% at the disc's sides and the pose tilts
-// to explain it; with it (`shading`, the detector's choice for rings of 40 px and more) the gradient
-// is absorbed. Measured: median 0.020 deg with shading against 0.138 deg without.
 // The fit's Jacobian moves each pixel's plane point with the pose analytically: against central
 // differences through the perturbed pose's homography (the pixel's ray met again), at views near
-// and far, head-on and at 70 deg, over the disc and beyond its rim, with a camera matrix that has
-// skew and an off-centre principal point.
+// and far, head-on and at 70 deg, at the disc's centre and at two points off it, with a camera
+// matrix that has skew and an off-centre principal point.
 TEST(Photometric, APixelsPlanePointMovesWithThePoseAsTheHomographySays) {
   Eigen::Matrix3d K;
   K << 800, 1.5, 300, 0, 790, 260, 0, 0, 1;
   camera::Camera cam = camera::paper_camera();
   cam.K = K;
-  // The plane point seen at `pixel` under T, and d(plane)/d(pixel) there by differences.
+  // The plane point seen at `pixel` under T (d(plane)/d(pixel) below is its central difference).
   const auto plane_point = [&](const Eigen::Isometry3d& T, const Eigen::Vector2d& pixel) {
     Eigen::Matrix3d H;
     H << T.linear().leftCols<2>(), T.translation();
@@ -110,6 +106,10 @@ TEST(Photometric, APixelsPlanePointMovesWithThePoseAsTheHomographySays) {
   std::printf("plane point's Jacobian against differences: worst %.2e (relative)\n", worst);
 }
 
+// Near with uneven light (+-30% across the image): without the light gradient among the levels the
+// model's single paper and ink levels are wrong by up to 15% at the disc's sides and the pose tilts
+// to explain it; with it (`shading`, the detector's choice for rings of 40 px and more) the gradient
+// is absorbed. Measured: median 0.020 deg with shading against 0.138 deg without.
 TEST(Photometric, UnevenLightIsAbsorbedByTheShadingLevels) {
   View v;
   std::vector<double> with, without;
