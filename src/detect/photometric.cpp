@@ -238,12 +238,12 @@ struct Model {
 
   // The ring's ink, the frame's ink and the background fractions of every pixel under (T, sigma);
   // false if a pixel's ray misses the plane or meets it behind the camera.
-  // With `grad`, also their derivatives along the plane's x and y (the footprint held fixed) and
-  // along sigma, 9 numbers a pixel: (ring, frame, background) x (x, y), then the three along sigma.
+  // Also their derivatives along the plane's x and y (the footprint held fixed) and along sigma,
+  // kGrad numbers a pixel in `grad` (below), and each pixel's plane point with d(plane)/d(pixel).
   // Every footprint spread is sqrt(sigma^2 + 1/12) times a fixed factor, so each term's argument z
   // has dz/dsigma = -z sigma / (sigma^2 + 1/12).
-  bool fractions(const Eigen::Isometry3d& T, double sigma, Fractions& fr, std::vector<double>* grad = nullptr,
-                 std::vector<PlanePoint>* plane = nullptr) const {
+  bool fractions(const Eigen::Isometry3d& T, double sigma, Fractions& fr, std::vector<double>& grad,
+                 std::vector<PlanePoint>& plane) const {
     std::vector<double>&ring = fr.ring, &frame = fr.frame, &bg = fr.bg, &qr = fr.qr;
     const Eigen::Matrix3d R = T.linear();
     const Eigen::Matrix3d Hinv = plane_to_pixel(K, T).inverse();
@@ -251,8 +251,8 @@ struct Model {
     frame.resize(px.size());
     bg.resize(px.size());
     qr.resize(px.size());
-    if (grad) grad->resize(kGrad * px.size());  // (every pixel's kGrad numbers are written below)
-    if (plane) plane->resize(px.size());
+    grad.resize(kGrad * px.size());  // (every pixel's kGrad numbers are written below)
+    plane.resize(px.size());
     const double s2 = sigma * sigma + 1.0 / 12;
     const double q = -sigma / s2;  // dz/dsigma = q z
     const double Ro = g.s(g.ring_outer_radius), Ri = g.s(g.ring_inner_radius), Rn = g.s(g.notch_outer_radius);
@@ -272,7 +272,7 @@ struct Model {
       const double r = std::hypot(x, y);
       const double cr = r > 1e-12 ? x / r : 1, sr_ = r > 1e-12 ? y / r : 0;
       const double s_r = std::sqrt(std::max(1e-30, cr * cr * S(0, 0) + 2 * cr * sr_ * S(0, 1) + sr_ * sr_ * S(1, 1)));
-      if (plane) (*plane)[k] = {Eigen::Vector2d(x, y), J};
+      plane[k] = {Eigen::Vector2d(x, y), J};
       // The footprint's variance along the tangent, for the circles' curvature: blurred, a disc of
       // radius rho is not Phi((rho - r) / s_r): the circle bends away from its tangent by
       // v^2 / (2 rho) at a tangential offset v, whose variance is s_t^2, so the blurred edge lies
@@ -287,43 +287,39 @@ struct Model {
       const Spread sp_r = box ? spread(J, cr, sr_, sigma) : Spread{};
       // A disc of radius rho and its derivatives along r and sigma (s_r scales with
       // sqrt(sigma^2 + 1/12), the shift d with sigma^2 + 1/12: d(d / s_r)/dsigma = -q d / s_r).
-      const auto disc = [&](double rho, double* d_dr, double* d_ds) {
+      const auto disc = [&](double rho, double& d_dr, double& d_ds) {
         if (box) {  // (the shift in the plane's units; d(shift)/dsigma = -2 q shift)
           const double sh = st2 / (2 * rho);
           double dens = 0, dgs = 0;
-          const double G = edge_cdf(rho - r - sh, sp_r, d_dr ? &dens : nullptr, &dgs);
-          if (d_dr) {
-            *d_dr = -dens;
-            *d_ds = 2 * q * sh * dens + sp_r.g * dgs;
-          }
+          const double G = edge_cdf(rho - r - sh, sp_r, &dens, &dgs);
+          d_dr = -dens;
+          d_ds = 2 * q * sh * dens + sp_r.g * dgs;
           return G;
         }
         const double shift = st2 / (2 * rho * s_r), z = (rho - r) / s_r - shift;
-        if (!d_dr) return Phi(z);
         double P, p;
         Phi_phi(z, P, p);
-        *d_dr = -p / s_r;
-        *d_ds = q * p * (z + 2 * shift);
+        d_dr = -p / s_r;
+        d_ds = q * p * (z + 2 * shift);
         return P;
       };
       // A radial band [lo, hi] and its derivatives along r and sigma.
-      const auto band = [&](double lo, double hi, double* d_dr, double* d_ds) {
+      const auto band = [&](double lo, double hi, double& d_dr, double& d_ds) {
         if (r > hi + kReach * s_r || r < lo - kReach * s_r) {
-          if (d_dr) *d_dr = 0, *d_ds = 0;
+          d_dr = 0, d_ds = 0;
           return 0.0;
         }
-        if (!d_dr) return disc(hi, nullptr, nullptr) - disc(lo, nullptr, nullptr);
         double dh_dr, dh_ds, dl_dr, dl_ds;
-        const double v = disc(hi, &dh_dr, &dh_ds) - disc(lo, &dl_dr, &dl_ds);
-        *d_dr = dh_dr - dl_dr;
-        *d_ds = dh_ds - dl_ds;
+        const double v = disc(hi, dh_dr, dh_ds) - disc(lo, dl_dr, dl_ds);
+        d_dr = dh_dr - dl_dr;
+        d_ds = dh_ds - dl_ds;
         return v;
       };
       double dc_dr = 0, dc_dx = 0, dc_dy = 0, dc_ds = 0;
-      double c = grad ? band(Ri, Ro, &dc_dr, &dc_ds) : band(Ri, Ro, nullptr, nullptr);
+      double c = band(Ri, Ro, dc_dr, dc_ds);
       if (x > 0) {
         double dn_dr = 0, dn_ds = 0;
-        const double notch_band = grad ? band(Ri, Rn, &dn_dr, &dn_ds) : band(Ri, Rn, nullptr, nullptr);
+        const double notch_band = band(Ri, Rn, dn_dr, dn_ds);
         if (notch_band > 0) {
           const double ny = y >= 0 ? cn : -cn;  // normal of the wedge's nearer side, pointing inside
           const double dn = x * sn - std::abs(y) * cn;
@@ -333,24 +329,20 @@ struct Model {
           if (box) {
             const Spread sp_n = spread(J, sn, -ny, sigma);
             double dgs = 0;
-            wedge = edge_cdf(dn, sp_n, grad ? &dens_n : nullptr, &dgs);
+            wedge = edge_cdf(dn, sp_n, &dens_n, &dgs);
             ds_n = sp_n.g * dgs;
           } else {
             wedge = Phi(zn);
-            if (grad) {
-              const double pn = phi(zn);
-              dens_n = pn / s_n;
-              ds_n = pn * q * zn;
-            }
+            const double pn = phi(zn);
+            dens_n = pn / s_n;
+            ds_n = pn * q * zn;
           }
           c -= notch_band * wedge;
-          if (grad) {
-            dc_dr -= dn_dr * wedge;
-            dc_ds -= dn_ds * wedge + notch_band * ds_n;
-            const double f = notch_band * dens_n;
-            dc_dx -= f * sn;
-            dc_dy -= f * (y >= 0 ? -cn : cn);
-          }
+          dc_dr -= dn_dr * wedge;
+          dc_ds -= dn_ds * wedge + notch_band * ds_n;
+          const double f = notch_band * dens_n;
+          dc_dx -= f * sn;
+          dc_dy -= f * (y >= 0 ? -cn : cn);
         }
       }
       const double sx = std::sqrt(S(0, 0)), sy = std::sqrt(S(1, 1));
@@ -362,17 +354,14 @@ struct Model {
         const auto square = [&](double a, double sign, double& d_dx, double& d_dy, double& d_ds) {
           if (box) {
             double ex1 = 0, ex0 = 0, ey1 = 0, ey0 = 0, sx1 = 0, sx0 = 0, sy1 = 0, sy0 = 0;
-            const double fx = edge_cdf(a - x, sp_x, grad ? &ex1 : nullptr, &sx1) - edge_cdf(-a - x, sp_x, grad ? &ex0 : nullptr, &sx0);
-            const double fy = edge_cdf(a - y, sp_y, grad ? &ey1 : nullptr, &sy1) - edge_cdf(-a - y, sp_y, grad ? &ey0 : nullptr, &sy0);
-            if (grad) {
-              d_dx += sign * (ex0 - ex1) * fy;
-              d_dy += sign * fx * (ey0 - ey1);
-              d_ds += sign * (sp_x.g * (sx1 - sx0) * fy + fx * sp_y.g * (sy1 - sy0));
-            }
+            const double fx = edge_cdf(a - x, sp_x, &ex1, &sx1) - edge_cdf(-a - x, sp_x, &ex0, &sx0);
+            const double fy = edge_cdf(a - y, sp_y, &ey1, &sy1) - edge_cdf(-a - y, sp_y, &ey0, &sy0);
+            d_dx += sign * (ex0 - ex1) * fy;
+            d_dy += sign * fx * (ey0 - ey1);
+            d_ds += sign * (sp_x.g * (sx1 - sx0) * fy + fx * sp_y.g * (sy1 - sy0));
             return fx * fy;
           }
           const double zx1 = (a - x) / sx, zx0 = (-a - x) / sx, zy1 = (a - y) / sy, zy0 = (-a - y) / sy;
-          if (!grad) return (Phi(zx1) - Phi(zx0)) * (Phi(zy1) - Phi(zy0));
           double Px1, Px0, Py1, Py0, px1, px0, py1, py0;
           Phi_phi(zx1, Px1, px1);
           Phi_phi(zx0, Px0, px0);
@@ -393,35 +382,33 @@ struct Model {
       const bool near_rim = r > Rp - kReach * s_r;
       // The surroundings: 1 - the paper disc (its rim's curvature as above).
       const double kb = st2 / (2 * Rp * s_r), zb = (r - Rp) / s_r + kb;
-      double db_dr = 0, db_ds = 0;  // (with grad)
+      double db_dr = 0, db_ds = 0;
       if (box && near_rim) {  // P(beyond the rim, moved in by the shift): the symmetric footprint's CDF
         const double sh = st2 / (2 * Rp);
         double dgs = 0;
-        bg[k] = edge_cdf(r - Rp + sh, sp_r, grad ? &db_dr : nullptr, &dgs);
+        bg[k] = edge_cdf(r - Rp + sh, sp_r, &db_dr, &dgs);
         db_ds = -2 * q * sh * db_dr + sp_r.g * dgs;
       } else {
         bg[k] = near_rim ? Phi(zb) : 0.0;
-        if (grad && near_rim) {
+        if (near_rim) {
           const double pb = phi(zb);
           db_dr = pb / s_r;
           db_ds = q * pb * (zb - 2 * kb);
         }
       }
-      if (grad) {
-        double* gk = grad->data() + kGrad * k;
-        gk[0] = dc_dx + dc_dr * cr;
-        gk[1] = dc_dy + dc_dr * sr_;
-        gk[2] = df_dx;
-        gk[3] = df_dy;
-        gk[4] = db_dr * cr;
-        gk[5] = db_dr * sr_;
-        gk[6] = dc_ds;
-        gk[7] = df_ds;
-        gk[8] = db_ds;
-        gk[9] = dq_dx;
-        gk[10] = dq_dy;
-        gk[11] = dq_ds;
-      }
+      double* gk = grad.data() + kGrad * k;
+      gk[0] = dc_dx + dc_dr * cr;
+      gk[1] = dc_dy + dc_dr * sr_;
+      gk[2] = df_dx;
+      gk[3] = df_dy;
+      gk[4] = db_dr * cr;
+      gk[5] = db_dr * sr_;
+      gk[6] = dc_ds;
+      gk[7] = df_ds;
+      gk[8] = db_ds;
+      gk[9] = dq_dx;
+      gk[10] = dq_dy;
+      gk[11] = dq_ds;
     }
     return true;
   }
@@ -481,9 +468,11 @@ struct Model {
   }
 
   // Weighted residuals after the linear levels (basis()).
-  bool residuals(const Eigen::Isometry3d& T, double sigma, Eigen::VectorXd& res, Fractions& fr,
-                 Basis* levels = nullptr, std::vector<double>* dres_de = nullptr,
-                 std::vector<double>* grad = nullptr, std::vector<PlanePoint>* plane = nullptr) const {
+  // With the levels, d(res)/d(unweighted residual) a pixel (the Huber weight's), and fractions()'s
+  // gradient and plane points, which the Jacobian takes.
+  bool residuals(const Eigen::Isometry3d& T, double sigma, Eigen::VectorXd& res, Fractions& fr, Basis& levels,
+                 std::vector<double>& dres_de, std::vector<double>& grad,
+                 std::vector<PlanePoint>& plane) const {
     if (!fractions(T, sigma, fr, grad, plane)) return false;
     const int n = static_cast<int>(px.size());
     Eigen::Matrix<double, kLevels, kLevels> A = Eigen::Matrix<double, kLevels, kLevels>::Zero();
@@ -493,8 +482,8 @@ struct Model {
     A.diagonal() += Basis::Constant(1e-9 * n);  // the unused columns' levels come out 0
     const Basis lv = A.ldlt().solve(b);
     res.resize(n);
-    if (levels) *levels = lv;
-    if (dres_de) dres_de->resize(n);
+    levels = lv;
+    dres_de.resize(n);
     for (int k = 0; k < n; ++k) {
       double e = basis(k, fr).dot(lv) - grey[k];
       const double a = std::abs(e);
@@ -503,7 +492,7 @@ struct Model {
         e *= std::sqrt(huber / a);
         de = 0.5 * std::sqrt(huber / a);
       }
-      if (dres_de) (*dres_de)[k] = de;
+      dres_de[k] = de;
       res(k) = e;
     }
     return true;
@@ -521,7 +510,7 @@ struct Eval {
   std::vector<double> dres, grad;
   std::vector<PlanePoint> plane;
   bool at(const Model& m, const Eigen::Isometry3d& T, double sigma) {
-    return m.residuals(T, sigma, r, fr, &lv, &dres, &grad, &plane);
+    return m.residuals(T, sigma, r, fr, lv, dres, grad, plane);
   }
 };
 // refine_photometric's buffers, kept per thread from call to call: at 4800 pixels the gradients
