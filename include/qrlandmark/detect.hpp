@@ -40,6 +40,13 @@ struct Options {
   double ring_ratio_tolerance = 0.07;  // |measured inner/outer radius ratio - standard| / standard
   // step 2
   double min_frame_side_px = 8.0;   // below this, stop at the rings
+  // A ring fully in view whose semi-minor axis is at least this (px) and whose frame is not found is
+  // not reported (0: every ring is, with or without its frame). At that size the frame is always
+  // found on a landmark (the detector sweep, seeds 2, 3 and 5: none of the 5300 rings found with a
+  // foreshortened radius of 14-40 px stopped at the rings), while the black square border of an
+  // AprilTag, rounded into an ellipse by blur, passes every test of the ring stage, and so does a
+  // QR finder pattern seen close (docs/detect.md, "A ring without its frame").
+  double max_frameless_ring_px = 16.0;
   double min_notch_contrast = 0.12; // orientation notch: (notch - ring) / (paper - ink) at least
   // Close up, where the ring runs out of view (under about 0.55 m with the paper's camera): frames
   // found by their own outline, with a side of at least close_up_min_side_px, labelled by the code's

@@ -303,6 +303,8 @@ std::string Options::validate() const {
     return "max_ring_radius_px must be 0 (no limit) or >= min_ring_radius_px";
   if (!(ring_ratio_tolerance > 0 && ring_ratio_tolerance < 0.5)) return "ring_ratio_tolerance must be in (0, 0.5)";
   if (!(min_frame_side_px >= 4)) return "min_frame_side_px must be >= 4";
+  if (!(max_frameless_ring_px == 0 || max_frameless_ring_px >= 4))
+    return "max_frameless_ring_px must be 0 (no limit) or >= 4";
   if (!(min_notch_contrast > 0 && min_notch_contrast < 1)) return "min_notch_contrast must be in (0, 1)";
   if (!(close_up_min_side_px >= 40)) return "close_up_min_side_px must be >= 40";
   if (!(corner_sigma_px >= 0)) return "corner_sigma_px must be >= 0";
@@ -363,6 +365,17 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
     out.timing.frame += ms_since(t);
     if (!frame) {
       if (rejected && !why.empty()) rejected->push_back({ring.center_px, why});
+      // Large enough, and wholly in view, a landmark's ring has its frame inside (Options).
+      if (options.max_frameless_ring_px > 0 && ring.in_view >= kFullyInView &&
+          ring.outer.semi_minor >= options.max_frameless_ring_px) {
+        if (rejected) {
+          rejected->push_back(
+              {ring.center_px, "rings: no frame inside a ring in view with a semi-minor axis of " +
+                                   std::to_string(static_cast<int>(ring.outer.semi_minor)) +
+                                   " px (not a landmark)"});
+        }
+        continue;
+      }
       out.landmarks.push_back(std::move(lm));
       continue;
     }

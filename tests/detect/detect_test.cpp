@@ -441,6 +441,91 @@ TEST(Detect, NothingOnClutter) {
   }
 }
 
+// An AprilTag-like sign (a white square of 10 cells, its black border 1 cell wide inside, 6 x 6 cells
+// of `bits` within) of `side_px` (the black square), turned by `angle_deg` about (cx, cy), over grey,
+// drawn 4x finer and area-averaged.
+cv::Mat tag_like_background(double cx, double cy, double side_px, double angle_deg, std::uint64_t bits) {
+  constexpr int k = 4, cell = 16;
+  cv::Mat fine(480 * k, 640 * k, CV_8UC1, cv::Scalar(128));
+  cv::Mat tag(10 * cell, 10 * cell, CV_8UC1, cv::Scalar(220));
+  cv::rectangle(tag, cv::Rect(cell, cell, 8 * cell, 8 * cell), cv::Scalar(30), cv::FILLED);
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c)
+      if ((bits >> (6 * r + c)) & 1)
+        cv::rectangle(tag, cv::Rect((c + 2) * cell, (r + 2) * cell, cell, cell), cv::Scalar(220), cv::FILLED);
+  cv::Mat M = cv::getRotationMatrix2D(cv::Point2f(5 * cell, 5 * cell), angle_deg, side_px / 8 * k / cell);
+  M.at<double>(0, 2) += cx * k - 5 * cell;
+  M.at<double>(1, 2) += cy * k - 5 * cell;
+  cv::warpAffine(tag, fine, M, fine.size(), cv::INTER_LINEAR, cv::BORDER_TRANSPARENT);
+  cv::Mat out;
+  cv::resize(fine, out, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
+  return out;
+}
+
+// Blurred by 2 px, the black square border of an AprilTag 40-46 px wide passes every test of the ring
+// stage now and then (its lighter inside, its dark core, an ellipse through the rounded square's
+// sides), and its frame is not found. A landmark's ring of that size always has its frame found, so
+// such a ring is not reported (Options::max_frameless_ring_px; docs/detect.md, "A ring without its
+// frame"). The 16 scenes are those of 1000 random ones (side 40-50 px, any turn, 2 px of blur, noise 2)
+// that a ring passed at the rings' stage without the rule (6 more reached the frame, and still do).
+TEST(Detect, AnAprilTagsBorderIsNotARingWithoutItsFrame) {
+  Scene s;
+  struct TagScene {
+    double cx, cy, side, angle;
+    std::uint64_t bits;
+    int seed;
+  };
+  const TagScene scenes[] = {{166.7634, 244.5269, 45.0825, 18.7711, 0x72c1a6f35, 23},
+                             {276.1855, 132.0043, 41.6162, 84.4841, 0xfbdaf436e, 31},
+                             {305.3726, 215.0408, 42.8204, 23.5997, 0x3bade7e9a, 157},
+                             {477.9577, 246.4278, 45.1033, 36.5387, 0x32c8b1fdf, 207},
+                             {252.1333, 269.9588, 45.1835, 7.1307, 0x7a5b6ae82, 214},
+                             {304.8047, 198.7014, 49.6978, 49.5082, 0x1ad27b9d6, 432},
+                             {356.4153, 306.2040, 46.6565, 46.5944, 0xff4df3e92, 465},
+                             {380.9819, 139.3152, 46.0251, 21.8505, 0xf26a49a64, 517},
+                             {336.0245, 199.1950, 46.5247, 5.1452, 0x399ccbd16, 551},
+                             {313.6390, 156.4022, 44.4942, 15.5271, 0x626fd3876, 567},
+                             {271.4511, 331.4798, 41.2526, 22.0653, 0x7fee71f80, 578},
+                             {409.5675, 317.6953, 40.7946, 23.6735, 0x33e87a4ff, 594},
+                             {245.8014, 167.4672, 41.7230, 83.3636, 0x63ccf641d, 756},
+                             {243.1106, 190.1097, 45.0671, 89.5779, 0x7a3a6da67, 799},
+                             {254.2252, 193.5927, 44.7832, 65.4982, 0x59b961bc6, 869},
+                             {181.7582, 223.5220, 41.1699, 76.8922, 0xb1d977ddc, 953}};
+  int without_rule = 0;
+  for (const auto& t : scenes) {
+    qrl::imaging::RenderOptions opt;
+    opt.background = qrl::imaging::Background::Image;
+    opt.background_image = tag_like_background(t.cx, t.cy, t.side, t.angle, t.bits);
+    opt.defocus_sigma_px = 2.0;
+    opt.noise_sigma = 2;
+    opt.seed = static_cast<std::uint64_t>(t.seed);
+    const cv::Mat img =
+        qrl::imaging::render(s.cam, std::span<const qrl::imaging::SceneLandmark>{}, opt).image;
+    qrl::detect::Options every_ring;
+    every_ring.max_frameless_ring_px = 0;
+    bool ring = false;
+    for (const auto& lm : qrl::detect::detect(img, s.cam, every_ring).landmarks) {
+      // (The square's ring: its centre, at the rings' stage, its semi-minor axis about half the side.)
+      ring = ring || ((lm.ring_center_px - Eigen::Vector2d(t.cx, t.cy)).norm() < 3 &&
+                      lm.stage == qrl::detect::Stage::Rings && lm.outer.semi_minor > 0.35 * t.side);
+    }
+    without_rule += ring;
+    qrl::detect::Options o;
+    o.keep_rejected = true;
+    const auto d = qrl::detect::detect(img, s.cam, o);
+    EXPECT_EQ(d.landmarks.size(), 0u) << "scene " << t.seed;
+    if (ring) {
+      EXPECT_TRUE(std::any_of(d.rejected.begin(), d.rejected.end(),
+                              [](const qrl::detect::Rejected& r) {
+                                return r.reason.rfind("rings: no frame inside a ring in view", 0) == 0;
+                              }))
+          << "scene " << t.seed;
+    }
+  }
+  // (Measured: 15 of the 16; 12-13 with the tag moved by 0.1 px or turned by 0.05 deg.)
+  EXPECT_GE(without_rule, 8) << "of 16: the scenes no longer test the rule";
+}
+
 TEST(Detect, SeveralLandmarksWithLensDistortionAndNoise) {
   Scene s;
   s.cam.dist = {-0.25, 0.08, 0.001, -0.0005, 0.0};
