@@ -524,6 +524,9 @@ TEST(Detect, AnAprilTagsBorderIsNotARingWithoutItsFrame) {
   }
   // (Measured: 15 of the 16; 12-13 with the tag moved by 0.1 px or turned by 0.05 deg.)
   EXPECT_GE(without_rule, 8) << "of 16: the scenes no longer test the rule";
+  qrl::detect::Options bad;
+  bad.max_frameless_ring_px = 2;
+  EXPECT_NE(bad.validate().find("max_frameless_ring_px"), std::string::npos);
 }
 
 TEST(Detect, SeveralLandmarksWithLensDistortionAndNoise) {
