@@ -441,9 +441,12 @@ TEST(Detect, NothingOnClutter) {
   }
 }
 
+namespace {
+
 // An AprilTag-like sign (a white square of 10 cells, its black border 1 cell wide inside, 6 x 6 cells
 // of `bits` within) of `side_px` (the black square), turned by `angle_deg` about (cx, cy), over grey,
-// drawn 4x finer and area-averaged.
+// drawn 4x finer and area-averaged. (The sweep draws real tag36h11 codes, eval_detect_apriltag.hpp,
+// from libapriltag's family, which the tests do not link; a random 6 x 6 pattern is the same border.)
 cv::Mat tag_like_background(double cx, double cy, double side_px, double angle_deg, std::uint64_t bits) {
   constexpr int k = 4, cell = 16;
   cv::Mat fine(480 * k, 640 * k, CV_8UC1, cv::Scalar(128));
@@ -462,7 +465,9 @@ cv::Mat tag_like_background(double cx, double cy, double side_px, double angle_d
   return out;
 }
 
-// Blurred by 2 px, the black square border of an AprilTag 40-46 px wide passes every test of the ring
+}  // namespace
+
+// Blurred by 2 px, the black square border of an AprilTag 40-50 px wide passes every test of the ring
 // stage now and then (its lighter inside, its dark core, an ellipse through the rounded square's
 // sides), and its frame is not found. A landmark's ring of that size always has its frame found, so
 // such a ring is not reported (Options::max_frameless_ring_px; docs/detect.md, "A ring without its
