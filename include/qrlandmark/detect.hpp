@@ -38,6 +38,14 @@ struct Options {
   // wholly outside [min, max] are skipped.
   double max_ring_radius_px = 0.0;
   double ring_ratio_tolerance = 0.07;  // |measured inner/outer radius ratio - standard| / standard
+  // A candidate whose outer edge is found at under 75% of its samples (but at least half) is tried
+  // once more about the ellipse fitted to the points found: over clutter a far ring's coarse ellipse
+  // is often a few pixels off, and its outer edge partly outside the search window. In the detector
+  // sweep (seeds 2, 3, 5) 9-10 more of 7000 landmark images found, none lost, no false detection
+  // more; costs 4-13% (0.5-0.9 ms) on a 640x480 frame over clutter with noise 4, where many clutter
+  // candidates find half their edge in noise, and nothing measurable on a sharp one (docs/detect.md,
+  // "A second try about the edge found").
+  bool recentre_rings = true;
   // step 2
   double min_frame_side_px = 8.0;   // below this, stop at the rings
   // A ring fully in view whose semi-minor axis is at least this (px) and whose frame is not found is

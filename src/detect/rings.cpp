@@ -226,6 +226,7 @@ struct Coarse {
   bool hole = false;   // from a hole's contour (scaled by the standard's ratio)
   bool retry = false;  // a smaller retry of a candidate whose outer edge failed
   bool vote = false;   // from level 1's circle vote, tried after every contour's candidate
+  bool recentred = false;  // the ellipse fitted to a failed candidate's outer edge points
 };
 
 }  // namespace
@@ -477,6 +478,25 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     std::vector<Eigen::Vector2d> pts =
         edge_points(gray, e0, true, search, 4.0, n_all - static_cast<int>(std::ceil(0.75 * n_all)), &n_samples);
     if (n_samples < kMinInView * n_all || pts.size() < 0.75 * n_samples) {
+      // Over clutter the coarse ellipse (a contour merged with the clutter around the ring, or the
+      // circle vote's) can be a few pixels off a far ring, its outer edge then partly outside the
+      // search window. The ellipse fitted to what the window did find is tried once more, next.
+      if (options.recentre_rings && !cc.recentred && n_samples >= kMinInView * n_all) {
+        int seen = 0;  // (the first pass stopped at a quarter of the samples missed: all of them this time)
+        edge_points(gray, e0, true, search, 4.0, std::numeric_limits<int>::max(), &seen).swap(pts);
+        if (pts.size() >= 0.5 * seen) {
+          if (auto f = fit_ellipse(pts, std::max(1.0, 0.1 * width));
+              f && f->points >= 0.4 * seen && std::abs(f->semi_major / e0.semi_major - 1) < 0.25 &&
+              std::abs(f->semi_minor / e0.semi_minor - 1) < 0.25 &&
+              (f->center - e0.center).norm() < 0.5 * width + 2) {
+            Coarse again = cc;
+            again.e = *f;
+            again.recentred = true;
+            again.retry = true;  // (no smaller retries of it: its size is measured)
+            coarse.insert(coarse.begin() + static_cast<std::ptrdiff_t>(ci) + 1, again);
+          }
+        }
+      }
       // Far away over clutter the ring's 8.5 mm white margin is under a pixel and the threshold
       // often joins the ring to the frame's corners and to dark clutter around it. Its contours are
       // then no longer the ring's edges, and a hole's coarse ellipse, scaled by the standard's

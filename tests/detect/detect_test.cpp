@@ -149,8 +149,9 @@ TEST(Detect, FarAwayOnlyRings) {
 // Views over clutter with 1 px of blur and noise 4 (the sweep's weakest series), 20 per (yaw deg,
 // distance m) pair, offset and tilted a little: how many find the landmark. No detection may land
 // away from it.
-int found_over_clutter(Scene& s, std::initializer_list<std::pair<double, double>> yaw_dist, std::uint64_t clutter_seed,
-                       std::uint64_t noise_seed) {
+int found_over_clutter(Scene& s, std::initializer_list<std::pair<double, double>> yaw_dist,
+                       std::uint64_t clutter_seed, std::uint64_t noise_seed,
+                       const qrl::detect::Options& options = {}) {
   int found = 0;
   for (const auto& [yaw, dist] : yaw_dist) {
     for (int i = 0; i < 20; ++i) {
@@ -162,7 +163,7 @@ int found_over_clutter(Scene& s, std::initializer_list<std::pair<double, double>
       opt.noise_sigma = 4;
       const Eigen::Vector2d offset((i * 37) % 200 - 100, (i * 53) % 160 - 80);
       const auto r = s.render(dist, yaw, opt, i % 7 - 3, i % 11 - 5, offset);
-      const auto d = qrl::detect::detect(r.image, s.cam);
+      const auto d = qrl::detect::detect(r.image, s.cam, options);
       for (const auto& l : d.landmarks) {
         EXPECT_LT((l.ring_center_px - r.truth[0].ring_center_px).norm(), 3.0)
             << dist << " m, yaw " << yaw << ", view " << i << ": a detection away from the landmark";
@@ -194,6 +195,24 @@ TEST(Detect, FarRingsWithNoContourOfTheirOwnAreFoundByTheCircleVote) {
   Scene s;
   const int found = found_over_clutter(s, {{0, 8}, {0, 10}, {30, 8}}, 2000, 177);
   EXPECT_GE(found, 52) << found << " of 60 found";
+}
+
+// Over clutter, off-axis, the coarse ellipse of a far ring (a contour merged with the clutter around
+// it, or the circle vote's) is often a few pixels off, and the ring's outer edge partly outside its
+// search window: the ellipse fitted to the edge points found is tried once more (docs/detect.md,
+// "A second try about the edge found"). Views at yaw 30-70 and 3-10 m (where the detector sweep
+// gained), three blocks of 20 clutter seeds each: measured 185 of 240 found, 174 without (no view in
+// any of the 13 yaw-distance pairs probed lost one).
+TEST(Detect, FarRingsOffTheirCoarseEllipseAreTriedAgainAboutTheEdgeFound) {
+  Scene s;
+  qrl::detect::Options off;
+  off.recentre_rings = false;
+  int with = 0, without = 0;
+  for (std::uint64_t clutter_seed : {3000, 4000, 5000}) {
+    with += found_over_clutter(s, {{30, 10}, {45, 8}, {60, 6.3}, {70, 3.2}}, clutter_seed, 277);
+    without += found_over_clutter(s, {{30, 10}, {45, 8}, {60, 6.3}, {70, 3.2}}, clutter_seed, 277, off);
+  }
+  EXPECT_GE(with, without + 6) << with << " of 240 found, " << without << " without the second try";
 }
 
 // 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
