@@ -482,8 +482,9 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       // circle vote's) can be a few pixels off a far ring, its outer edge then partly outside the
       // search window. The ellipse fitted to what the window did find is tried once more, next.
       if (options.recentre_rings && !cc.recentred && n_samples >= kMinInView * n_all) {
-        int seen = 0;  // (the first pass stopped at a quarter of the samples missed: all of them this time)
-        edge_points(gray, e0, true, search, 4.0, std::numeric_limits<int>::max(), &seen).swap(pts);
+        // (The first pass stopped once a quarter of the samples were missed: all of them this time.)
+        edge_points(gray, e0, true, search, 4.0, std::numeric_limits<int>::max(), &n_samples).swap(pts);
+        const int seen = n_samples;
         if (pts.size() >= 0.5 * seen) {
           if (auto f = fit_ellipse(pts, std::max(1.0, 0.1 * width));
               f && f->points >= 0.4 * seen && std::abs(f->semi_major / e0.semi_major - 1) < 0.25 &&
