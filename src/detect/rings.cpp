@@ -484,10 +484,9 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       if (options.recentre_rings && !cc.recentred && n_samples >= kMinInView * n_all) {
         // (The first pass stopped once a quarter of the samples were missed: all of them this time.)
         edge_points(gray, e0, true, search, 4.0, std::numeric_limits<int>::max(), &n_samples).swap(pts);
-        const int seen = n_samples;
-        if (pts.size() >= 0.5 * seen) {
+        if (pts.size() >= 0.5 * n_samples) {
           if (auto f = fit_ellipse(pts, std::max(1.0, 0.1 * width));
-              f && f->points >= 0.4 * seen && std::abs(f->semi_major / e0.semi_major - 1) < 0.25 &&
+              f && f->points >= 0.4 * n_samples && std::abs(f->semi_major / e0.semi_major - 1) < 0.25 &&
               std::abs(f->semi_minor / e0.semi_minor - 1) < 0.25 &&
               (f->center - e0.center).norm() < 0.5 * width + 2) {
             Coarse again = cc;

@@ -207,10 +207,11 @@ TEST(Detect, FarRingsOffTheirCoarseEllipseAreTriedAgainAboutTheEdgeFound) {
   Scene s;
   qrl::detect::Options off;
   off.recentre_rings = false;
+  const auto views = {std::pair{30.0, 10.0}, {45.0, 8.0}, {60.0, 6.3}, {70.0, 3.2}};
   int with = 0, without = 0;
   for (std::uint64_t clutter_seed : {3000, 4000, 5000}) {
-    with += found_over_clutter(s, {{30, 10}, {45, 8}, {60, 6.3}, {70, 3.2}}, clutter_seed, 277);
-    without += found_over_clutter(s, {{30, 10}, {45, 8}, {60, 6.3}, {70, 3.2}}, clutter_seed, 277, off);
+    with += found_over_clutter(s, views, clutter_seed, 277);
+    without += found_over_clutter(s, views, clutter_seed, 277, off);
   }
   EXPECT_GE(with, without + 6) << with << " of 240 found, " << without << " without the second try";
 }
