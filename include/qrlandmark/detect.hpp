@@ -46,6 +46,14 @@ struct Options {
   // candidates find half their edge in noise, and nothing measurable on a sharp one (docs/detect.md,
   // "A second try about the edge found").
   bool recentre_rings = true;
+  // A candidate whose outer edge fails (too few points, not an ellipse, or the fitted ring fails the
+  // band tests) is tried once more about the ellipse fitted to the ring's own profile on rays from
+  // its centre: a rising step with the falling step of the ring's inner edge at the standard's ratio.
+  // Off-axis over clutter the coarse ellipses are often far too wide across the minor axis (docs/
+  // detect.md, "A try about the ring's profile"); in the detector sweep (seeds 2, 3, 5) 36-40 more of
+  // 7000 landmark images found (one frame lost), no false detection more; costs 1-8% (0.1-0.7 ms)
+  // on a 640x480 frame over clutter with noise 4, nothing measurable on a sharp one.
+  bool ring_profile_retry = true;
   // step 2
   double min_frame_side_px = 8.0;   // below this, stop at the rings
   // A ring fully in view whose semi-minor axis is at least this (px) and whose frame is not found is

@@ -103,6 +103,72 @@ std::vector<Eigen::Vector2d> edge_points(const cv::Mat& gray, const Ellipse& gue
   return pts;
 }
 
+// The ring's outer edge found by the ring's own profile, on rays from the ellipse's centre: at each of
+// the ellipse's samples p, along c + t (p - c) for t in [kProfileT0, kProfileT1], the step up outward
+// (dark inside) that comes with a step down at the standard's ratio of its distance (the ring's inner
+// edge), the weaker of the two the strongest. A window about a coarse ellipse takes the strongest
+// edge in it, which is not the ring's where the ellipse is some pixels off and the thin ring, its
+// thinner margin and the clutter beyond make several. `in_view` gets the rays inside the image.
+constexpr double kProfileT0 = 0.6;
+constexpr double kProfileT1 = 1.7;
+// The share of the rays that must lie inside the image. Only for rings wholly in view: a pair of
+// steps is also what lines of text make, and the tests of a ring cut by the image's border see too
+// little of it to tell (a block of text at the border of a clutter image passed every test of the
+// ring stage with 60% of its rays in view).
+constexpr double kProfileMinInView = 0.9;
+// Stops early (returning what it has) once more than `max_misses` rays in view found no profile.
+std::vector<Eigen::Vector2d> ring_profile_points(const cv::Mat& gray, const Ellipse& e, double ratio,
+                                                 double min_strength, int max_misses, int* in_view) {
+  constexpr double kStep = 1.0;  // px along the ray
+  constexpr int kMaxSamples = 2048;
+  const int n = edge_samples(e);
+  std::vector<Eigen::Vector2d> pts;
+  pts.reserve(n);
+  int seen = 0;
+  double v[kMaxSamples];
+  EllipseWalk walk(e, n);
+  for (int i = 0; i < n; ++i) {
+    if (seen - static_cast<int>(pts.size()) > max_misses) break;
+    const Eigen::Vector2d p = walk.next();
+    const double len = (p - e.center).norm();
+    if (len < 2) continue;
+    const Eigen::Vector2d u = (p - e.center) / len;
+    const double s_lo = ratio * kProfileT0 * len - 1.5, s_hi = kProfileT1 * len + 1.5;
+    const int m = static_cast<int>((s_hi - s_lo) / kStep) + 1;
+    if (s_lo < 0 || m > kMaxSamples || !in_image(gray, e.center + s_lo * u) ||
+        !in_image(gray, e.center + s_hi * u))
+      continue;
+    ++seen;
+    for (int k = 0; k < m; ++k) {
+      const Eigen::Vector2d q = e.center + (s_lo + k * kStep) * u;
+      v[k] = sample(gray, q.x(), q.y());
+    }
+    // The derivative (grey levels per px) at sample k, over its two neighbours.
+    const auto d = [&](int k) { return k >= 1 && k + 1 < m ? (v[k + 1] - v[k - 1]) / (2 * kStep) : 0.0; };
+    double best = min_strength, best_s = 0;
+    const int k0 = std::max(2, static_cast<int>(std::ceil((kProfileT0 * len - s_lo) / kStep)));
+    const int k1 = std::min(m - 3, static_cast<int>((kProfileT1 * len - s_lo) / kStep));
+    for (int k = k0; k <= k1; ++k) {
+      const double rise = d(k);
+      if (rise < best || rise < d(k - 1) || rise <= d(k + 1)) continue;
+      const double s_out = s_lo + k * kStep;
+      const int j = static_cast<int>(std::lround((ratio * s_out - s_lo) / kStep));
+      double fall = 0;
+      constexpr int kFallWindow = static_cast<int>(1.0 / kStep);  // +-1 px about ratio x the rise
+      for (int jj = std::max(1, j - kFallWindow); jj <= std::min(m - 2, j + kFallWindow); ++jj)
+        fall = std::max(fall, -d(jj));
+      if (const double score = std::min(rise, fall); score > best) {
+        best = score;
+        const double dm = d(k - 1), dp = d(k + 1), den = dm - 2 * rise + dp;
+        best_s = s_out + (den < 0 ? 0.5 * (dm - dp) / den : 0.0) * kStep;
+      }
+    }
+    if (best_s > 0) pts.push_back(e.center + best_s * u);
+  }
+  if (in_view) *in_view = seen;
+  return pts;
+}
+
 // Mean grey level over an elliptical band [r0, r1] (fractions of the ellipse) sampled on rays.
 // `sparse`: rays and samples twice as far apart (and half as many at most), for the loose first test.
 void band_stats(const cv::Mat& gray, const Ellipse& e, const Eigen::Vector2d& c, double r0, double r1,
@@ -226,7 +292,7 @@ struct Coarse {
   bool hole = false;   // from a hole's contour (scaled by the standard's ratio)
   bool retry = false;  // a smaller retry of a candidate whose outer edge failed
   bool vote = false;   // from level 1's circle vote, tried after every contour's candidate
-  bool recentred = false;  // the ellipse fitted to a failed candidate's outer edge points
+  bool recentred = false;  // a second try of a failed candidate (recentre_rings, ring_profile_retry)
 };
 
 }  // namespace
@@ -477,6 +543,32 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     int n_samples = n_all;
     std::vector<Eigen::Vector2d> pts =
         edge_points(gray, e0, true, search, 4.0, n_all - static_cast<int>(std::ceil(0.75 * n_all)), &n_samples);
+    // A second try about the ring's own profile (Options::ring_profile_retry), for a candidate whose
+    // outer edge fails below: the ellipse fitted to ring_profile_points() about the coarse ellipse,
+    // tried next through the same tests when 60% of the rays in view fit that ellipse, its axes within a
+    // factor 1.8 of the coarse ellipse's (the rays reach from 0.6 to 1.7 of it) and its centre within half
+    // the coarse semi-minor axis. (At yaw 60-70 over clutter the coarse ellipses of a ring 15-50 px across
+    // are often 20-60% too wide across the minor axis, where the thin ring breaks at the coarse levels'
+    // thresholds.)
+    const auto try_ring_profile = [&]() {
+      if (!options.ring_profile_retry || cc.recentred) return;
+      int seen = 0;
+      // (Once more than (1 - 0.5 kProfileMinInView) of all the rays are missed, fewer than half of
+      // those in view can find the profile: it stops there.)
+      std::vector<Eigen::Vector2d> pp = ring_profile_points(
+          gray, e0, ratio, 4.0, static_cast<int>((1 - 0.5 * kProfileMinInView) * n_all), &seen);
+      if (seen < kProfileMinInView * n_all || pp.size() < 0.5 * seen) return;
+      const auto f = fit_ellipse(pp, std::max(1.0, 0.1 * width));
+      if (!f || f->points < 0.6 * seen || std::abs(std::log(f->semi_major / e0.semi_major)) > std::log(1.8) ||
+          std::abs(std::log(f->semi_minor / e0.semi_minor)) > std::log(1.8) ||
+          (f->center - e0.center).norm() > 0.5 * e0.semi_minor)
+        return;
+      Coarse again = cc;
+      again.e = *f;
+      again.recentred = true;
+      again.retry = true;
+      coarse.insert(coarse.begin() + static_cast<std::ptrdiff_t>(ci) + 1, again);
+    };
     if (n_samples < kMinInView * n_all || pts.size() < 0.75 * n_samples) {
       // Over clutter the coarse ellipse (a contour merged with the clutter around the ring, or the
       // circle vote's) can be a few pixels off a far ring, its outer edge then partly outside the
@@ -497,6 +589,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
           }
         }
       }
+      if (n_samples >= kMinInView * n_all) try_ring_profile();
       // Far away over clutter the ring's 8.5 mm white margin is under a pixel and the threshold
       // often joins the ring to the frame's corners and to dark clutter around it. Its contours are
       // then no longer the ring's edges, and a hole's coarse ellipse, scaled by the standard's
@@ -521,12 +614,14 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     RingCandidate rc;
     auto outer = fit_ellipse(pts, std::max(1.0, 0.1 * width), &rc.outer_edge);
     if (!outer || outer->points < 0.65 * n_samples) {
+      try_ring_profile();
       reject(e0.center, "rings: outer edge is not an ellipse");
       continue;
     }
     // A first, looser radial-profile test on this fit, before the refinement passes below: most
     // clutter that gets this far is a filled blob (the strict test on the refined ellipse follows).
     if (!lighter_band_inside(*outer, 0.15, false)) {
+      try_ring_profile();
       reject(outer->center, "rings: no lighter band inside the ring (a disc or a blob)");
       continue;
     }
@@ -583,6 +678,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // lighter nearly all around (the frame's corners reach into that band at 4 narrow angles).
     // Clutter that passes the medians (text, blocks of windows) fails here.
     if (const double frac = angular_agreement(gray, rc.outer, ratio, ring_level, contrast); frac < 0.8) {
+      try_ring_profile();
       reject(rc.outer.center, "rings: the ring is not dark with a lighter band inside all around (" +
                                   std::to_string(static_cast<int>(100 * frac)) + "% of the angles)");
       continue;

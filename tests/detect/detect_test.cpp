@@ -205,15 +205,38 @@ TEST(Detect, FarRingsWithNoContourOfTheirOwnAreFoundByTheCircleVote) {
 // any of the 13 yaw-distance pairs probed lost one).
 TEST(Detect, FarRingsOffTheirCoarseEllipseAreTriedAgainAboutTheEdgeFound) {
   Scene s;
-  qrl::detect::Options off;
+  // (Measured before the ring-profile try below, which finds most of the same rings: both arms
+  // without it.)
+  qrl::detect::Options on, off;
+  on.ring_profile_retry = off.ring_profile_retry = false;
   off.recentre_rings = false;
   const auto views = {std::pair{30.0, 10.0}, {45.0, 8.0}, {60.0, 6.3}, {70.0, 3.2}};
   int with = 0, without = 0;
   for (std::uint64_t clutter_seed : {3000, 4000, 5000}) {
-    with += found_over_clutter(s, views, clutter_seed, 277);
+    with += found_over_clutter(s, views, clutter_seed, 277, on);
     without += found_over_clutter(s, views, clutter_seed, 277, off);
   }
   EXPECT_GE(with, without + 6) << with << " of 240 found, " << without << " without the second try";
+}
+
+// At yaw 45-70 over clutter the coarse ellipses of a ring 15-50 px across are often 20-60% too wide
+// across the minor axis (the thin ring breaks at the coarse levels' thresholds) and centred some
+// pixels off; the outer edge's window then takes the clutter's edges, and the fit fails. The ellipse
+// fitted to the ring's own profile on rays from the centre (a step up with the inner edge's step
+// down at the standard's ratio) is tried once more (docs/detect.md, "A try about the ring's
+// profile"). Measured on these 180 views (clutter seeds the probe that shaped it never saw): 161
+// found, 138 without.
+TEST(Detect, OffAxisRingsOverClutterAreTriedAgainAboutTheirOwnProfile) {
+  Scene s;
+  qrl::detect::Options off;
+  off.ring_profile_retry = false;
+  const auto views = {std::pair{45.0, 7.0}, {60.0, 5.0}, {70.0, 2.8}};
+  int with = 0, without = 0;
+  for (std::uint64_t clutter_seed : {6000, 7000, 8000}) {
+    with += found_over_clutter(s, views, clutter_seed, 377);
+    without += found_over_clutter(s, views, clutter_seed, 377, off);
+  }
+  EXPECT_GE(with, without + 12) << with << " of 180 found, " << without << " without the try";
 }
 
 // 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
