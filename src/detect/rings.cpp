@@ -290,7 +290,7 @@ struct Coarse {
   Ellipse e;
   int level;
   bool hole = false;   // from a hole's contour (scaled by the standard's ratio)
-  bool retry = false;  // a smaller retry of a candidate whose outer edge failed
+  bool retry = false;  // a retry (smaller, or a second try) of a candidate whose outer edge failed
   bool vote = false;   // from level 1's circle vote, tried after every contour's candidate
   bool recentred = false;  // a second try of a failed candidate (recentre_rings, ring_profile_retry)
 };
@@ -543,6 +543,15 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     int n_samples = n_all;
     std::vector<Eigen::Vector2d> pts =
         edge_points(gray, e0, true, search, 4.0, n_all - static_cast<int>(std::ceil(0.75 * n_all)), &n_samples);
+    // A second try of this candidate about the ellipse `e`, tried right after it. It gets no second
+    // try of its own, nor smaller retries (its size is measured).
+    const auto try_next = [&](const Ellipse& e) {
+      Coarse again = cc;
+      again.e = e;
+      again.recentred = true;
+      again.retry = true;
+      coarse.insert(coarse.begin() + static_cast<std::ptrdiff_t>(ci) + 1, again);
+    };
     // A second try about the ring's own profile (Options::ring_profile_retry), for a candidate whose
     // outer edge fails below: the ellipse fitted to ring_profile_points() about the coarse ellipse,
     // tried next through the same tests when 60% of the rays in view fit that ellipse, its axes within a
@@ -563,11 +572,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
           std::abs(std::log(f->semi_minor / e0.semi_minor)) > std::log(1.8) ||
           (f->center - e0.center).norm() > 0.5 * e0.semi_minor)
         return;
-      Coarse again = cc;
-      again.e = *f;
-      again.recentred = true;
-      again.retry = true;
-      coarse.insert(coarse.begin() + static_cast<std::ptrdiff_t>(ci) + 1, again);
+      try_next(*f);
     };
     if (n_samples < kMinInView * n_all || pts.size() < 0.75 * n_samples) {
       // Over clutter the coarse ellipse (a contour merged with the clutter around the ring, or the
@@ -581,11 +586,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
               f && f->points >= 0.4 * n_samples && std::abs(f->semi_major / e0.semi_major - 1) < 0.25 &&
               std::abs(f->semi_minor / e0.semi_minor - 1) < 0.25 &&
               (f->center - e0.center).norm() < 0.5 * width + 2) {
-            Coarse again = cc;
-            again.e = *f;
-            again.recentred = true;
-            again.retry = true;  // (no smaller retries of it: its size is measured)
-            coarse.insert(coarse.begin() + static_cast<std::ptrdiff_t>(ci) + 1, again);
+            try_next(*f);
           }
         }
       }
