@@ -55,7 +55,16 @@ struct Options {
   // on a 640x480 frame over clutter with noise 4, nothing measurable on a sharp one.
   bool ring_profile_retry = true;
   // step 2
-  double min_frame_side_px = 8.0;   // below this, stop at the rings
+  // A frame whose fitted corners' unforeshortened side (the longer pair of opposite sides' mean) is
+  // under min_frame_side_px is reported only where its pose is within max_frontal_tilt of frontal
+  // (the angle between the landmark's normal and the line of sight), down to
+  // min_frontal_frame_side_px; elsewhere the landmark stops at the rings. Under 8 px the pose's
+  // branch cannot be told from the image, and it only does not matter where the two branches, each
+  // the other's mirror about the line of sight, lie within twice the tilt of each other
+  // (docs/detect.md, "Step 2: the frame").
+  double min_frame_side_px = 8.0;
+  double min_frontal_frame_side_px = 6.0;
+  double max_frontal_tilt = 10.0 * M_PI / 180;  // rad
   // A ring fully in view whose semi-minor axis is at least this (px) and whose frame is not found is
   // not reported (0: every ring is, with or without its frame). At that size the frame is always
   // found on a landmark (the detector sweep, seeds 2, 3 and 5: none of the 5300 rings found with a

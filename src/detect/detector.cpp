@@ -64,6 +64,23 @@ internal::FrameFit turned_labels(const internal::FrameFit& f, int k) {
   return turned;
 }
 
+// The angle between the landmark's normal and the line of sight to its centre (the same on both
+// branches: each is the other's mirror about that line).
+double tilt_from_line_of_sight(const Eigen::Isometry3d& cam_T_landmark) {
+  const Eigen::Vector3d n = cam_T_landmark.linear().col(2);
+  const Eigen::Vector3d d = cam_T_landmark.translation().normalized();
+  return std::acos(std::min(1.0, std::abs(n.dot(d))));
+}
+
+// The frame's side in the image where it is not foreshortened: of the quadrilateral's two pairs of
+// opposite sides, the longer pair's mean length (the mean, not the longest side, so that one corner's
+// noise does not make a frame larger).
+double unforeshortened_side(const std::array<Eigen::Vector2d, 4>& q) {
+  double side[4];
+  for (int i = 0; i < 4; ++i) side[i] = (q[(i + 1) % 4] - q[i]).norm();
+  return 0.5 * std::max(side[0] + side[2], side[1] + side[3]);
+}
+
 // A refined branch as the pose stage's solution.
 pose::Solution refined_solution(const pose::PlaneObservations& obs, const Eigen::Isometry3d& T, double chi2, int iterations) {
   pose::Solution sol;
@@ -303,6 +320,10 @@ std::string Options::validate() const {
     return "max_ring_radius_px must be 0 (no limit) or >= min_ring_radius_px";
   if (!(ring_ratio_tolerance > 0 && ring_ratio_tolerance < 0.5)) return "ring_ratio_tolerance must be in (0, 0.5)";
   if (!(min_frame_side_px >= 4)) return "min_frame_side_px must be >= 4";
+  if (!(min_frontal_frame_side_px >= 4 && min_frontal_frame_side_px <= min_frame_side_px))
+    return "min_frontal_frame_side_px must be in [4, min_frame_side_px]";
+  if (!(max_frontal_tilt >= 0 && max_frontal_tilt < M_PI / 2))
+    return "max_frontal_tilt must be in [0, pi/2) rad";
   if (!(max_frameless_ring_px == 0 || max_frameless_ring_px >= 4))
     return "max_frameless_ring_px must be 0 (no limit) or >= 4";
   if (!(min_notch_contrast > 0 && min_notch_contrast < 1)) return "min_notch_contrast must be in (0, 1)";
@@ -437,6 +458,10 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
         continue;
       }
     }
+    // A frame under min_frame_side_px is kept only frontal (Options): until its pose says so, the
+    // landmark as the rings left it is kept aside.
+    std::optional<Landmark> rings_only;
+    if (unforeshortened_side(frame->corners_undistorted) < options.min_frame_side_px) rings_only = lm;
     lm.stage = Stage::Frame;
     for (int i = 0; i < 4; ++i) lm.corners_px[i] = camera.to_pixel(camera.distort(camera.to_normalised(frame->corners_px[i])));
     lm.notch_contrast = frame->notch_contrast;
@@ -620,6 +645,20 @@ Detections detect(const cv::Mat& image, const camera::Camera& camera, const Opti
       lm.pose = est;
     }
     out.timing.pose += ms_since(t);
+    if (rings_only) {
+      const double tilt =
+          lm.pose && lm.pose->ok() ? tilt_from_line_of_sight(lm.pose->best.cam_T_landmark) : M_PI / 2;
+      if (tilt > options.max_frontal_tilt) {
+        if (rejected) {
+          rejected->push_back(
+              {ring.center_px, "frame: a side under min_frame_side_px and " +
+                                   std::to_string(static_cast<int>(std::lround(tilt * 180 / M_PI))) +
+                                   " deg from frontal: the pose's branch cannot be told"});
+        }
+        out.landmarks.push_back(std::move(*rings_only));
+        continue;
+      }
+    }
 
     // step 4: read
     if (options.decode) {

@@ -448,7 +448,9 @@ std::optional<FrameFit> find_frame(const cv::Mat& gray, const camera::Camera& ca
   const marker::Geometry& g = options.geometry;
   const double r_out = 0.5 * (ring.outer.semi_major + ring.outer.semi_minor);
   const double expected_side = r_out * g.frame_side / g.ring_outer_radius;
-  if (ring.outer.semi_major * g.frame_side / g.ring_outer_radius < options.min_frame_side_px) {
+  // (Searched down to the frontal frames' limit; the detector keeps those under min_frame_side_px
+  // only frontal, from their pose.)
+  if (ring.outer.semi_major * g.frame_side / g.ring_outer_radius < options.min_frontal_frame_side_px) {
     return fail("frame: too small for corners");
   }
 

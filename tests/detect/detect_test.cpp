@@ -134,7 +134,7 @@ TEST(Detect, RingSizeWindowSearchesOnlyRingsOfThatSize) {
   EXPECT_NE(bad.validate().find("max_ring_radius_px"), std::string::npos);
 }
 
-TEST(Detect, FarAwayOnlyRings) {
+TEST(Detect, FarAwayTheRingsGiveTheCentreAndTheRange) {
   Scene s;
   qrl::imaging::RenderOptions opt;
   auto r = s.render(15.0, 0, opt);
@@ -144,6 +144,61 @@ TEST(Detect, FarAwayOnlyRings) {
   ASSERT_EQ(d.landmarks.size(), 1u);
   EXPECT_LT((d.landmarks[0].ring_center_px - r.truth[0].ring_center_px).norm(), 0.5);
   EXPECT_NEAR(d.landmarks[0].range_m, 15.0, 1.5);
+}
+
+// At 17 m the frame's side is about 7.1 px, under min_frame_side_px: there the pose's branch cannot
+// be told, so a frame is kept only where its pose is within max_frontal_tilt of frontal (where the
+// two branches are within twice the tilt of each other). Head-on views get their corners and pose;
+// views 30 deg off-axis stop at the rings, as every view does with the old limit of 8 px.
+TEST(Detect, FarFramesUnderEightPixelsAreKeptOnlyFrontal) {
+  Scene s;
+  qrl::detect::Options o;
+  o.keep_rejected = true;
+  qrl::detect::Options old = o;
+  old.min_frontal_frame_side_px = old.min_frame_side_px;
+  int frontal = 0, frontal_old = 0, tilted = 0, tilted_rings = 0;
+  for (int i = 0; i < 10; ++i) {
+    qrl::imaging::RenderOptions opt;
+    opt.noise_sigma = 2;
+    opt.seed = 900 + i;
+    const Eigen::Vector2d offset((i * 37) % 200 - 100, (i * 53) % 160 - 80);
+    for (const double yaw : {0.0, 30.0}) {
+      const auto r = s.render(17.0, yaw, opt, i % 7 - 3, 36.0 * i, offset);
+      const auto d = qrl::detect::detect(r.image, s.cam, o);
+      ASSERT_EQ(d.landmarks.size(), 1u) << "yaw " << yaw << ", view " << i;
+      const auto& lm = d.landmarks[0];
+      EXPECT_LT((lm.ring_center_px - r.truth[0].ring_center_px).norm(), 1.0)
+          << "yaw " << yaw << ", view " << i;
+      if (yaw == 0) {
+        if (lm.stage == qrl::detect::Stage::Frame && lm.pose) {
+          ++frontal;
+          EXPECT_LT(max_corner_error(lm, r.truth[0]), 0.3) << "view " << i;
+          const double t_err =
+              (lm.pose->best.cam_T_landmark.translation() - r.truth[0].cam_T_landmark.translation()).norm();
+          EXPECT_LT(t_err, 0.02 * 17.0) << "view " << i;
+        }
+        const auto d_old = qrl::detect::detect(r.image, s.cam, old);
+        frontal_old += std::any_of(d_old.landmarks.begin(), d_old.landmarks.end(),
+                                   [](const auto& l) { return l.stage != qrl::detect::Stage::Rings; });
+      } else {
+        ++tilted;
+        if (lm.stage == qrl::detect::Stage::Rings) ++tilted_rings;
+        EXPECT_TRUE(
+            std::any_of(d.rejected.begin(), d.rejected.end(),
+                        [](const auto& rj) { return rj.reason.find("from frontal") != std::string::npos; }))
+            << "view " << i << ": no rejection of the tilted far frame";
+      }
+    }
+  }
+  EXPECT_GE(frontal, 9);
+  EXPECT_EQ(frontal_old, 0);
+  EXPECT_EQ(tilted_rings, tilted);
+  qrl::detect::Options bad;
+  bad.min_frontal_frame_side_px = bad.min_frame_side_px + 1;
+  EXPECT_NE(bad.validate().find("min_frontal_frame_side_px"), std::string::npos);
+  bad = {};
+  bad.max_frontal_tilt = M_PI / 2;
+  EXPECT_NE(bad.validate().find("max_frontal_tilt"), std::string::npos);
 }
 
 // Views over clutter with 1 px of blur and noise 4 (the sweep's weakest series), 20 per (yaw deg,
