@@ -61,7 +61,7 @@ struct Options {
   // min_frontal_frame_side_px; elsewhere the landmark stops at the rings. Under 8 px the pose's
   // branch cannot be told from the image, and it only does not matter where the two branches, each
   // the other's mirror about the line of sight, lie within twice the tilt of each other
-  // (docs/detect.md, "Step 2: the frame").
+  // (docs/detect.md, "Step 2, near: the frame").
   double min_frame_side_px = 8.0;
   double min_frontal_frame_side_px = 6.0;
   double max_frontal_tilt = 10.0 * M_PI / 180;  // rad
