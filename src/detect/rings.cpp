@@ -411,18 +411,20 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       level = scratch.smoothed;
     }
     // Level 0 is thresholded twice: with the level's block, and with a block sized for the small
-    // rings only (under kSmallRingRadius px), which only level 0 sees. Far away (5-12 m) the large
+    // rings (under kSmallRingRadius px), which only level 0 sees. Far away (5-12 m) the large
     // block's mean takes in clutter 50 px away and calls a grey surround dark, and the small
     // block's mean, dominated by the ring's own neighbourhood, joins the ring to other clutter:
-    // each finds rings the other misses (docs/detect.md).
+    // each finds rings the other misses (docs/detect.md). The small block's contours are taken over
+    // the level's whole size range: at yaw 60-70 over clutter a ring of 20-45 px, a pixel thin at
+    // the ends of its minor axis, breaks at the large block's threshold and stays closed at the
+    // small one's.
     const bool small_pass = L == 0 && rmax > kSmallRingRadius && !skipped(0, rmin, kSmallRingRadius);
     const size_t first_pass_begin = coarse.size();
     size_t first_pass_end = coarse.size();
     for (int pass = 0; pass < (small_pass ? 2 : 1); ++pass) {
       if (pass == 1) first_pass_end = coarse.size();
-      const double rmax_pass = pass == 0 ? rmax : kSmallRingRadius;
       cv::Mat &bin = scratch.bin, &mean = scratch.mean;
-      const int block = 2 * static_cast<int>(std::ceil(rmax_pass)) + 1;
+      const int block = 2 * static_cast<int>(std::ceil(pass == 0 ? rmax : kSmallRingRadius)) + 1;
       dark_against_mean(level, bin, std::min(block, 2 * (std::min(level.cols, level.rows) / 2) - 1), 8, mean);
       // Outer contours of dark components, and their holes: the ring's hole (its inner edge) stays a
       // clean ellipse when the ring touches dark surroundings, where its outer contour does not.
@@ -436,7 +438,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
         if (c.size() < 8) continue;
         const bool hole = hierarchy[ci][3] >= 0;
         const double size_scale = hole ? ratio : 1.0;  // a hole's radius is the ring's inner radius
-        const double rmin_c = rmin * size_scale, rmax_c = rmax_pass * size_scale;
+        const double rmin_c = rmin * size_scale, rmax_c = rmax * size_scale;
         // The bounding box bounds the hull's area from above and the fitted ellipse's semi-major axis
         // from below (the hull's vertices are contour points on the fitted outline): most contours
         // (noise, text, clutter) are dropped here, before the hull.

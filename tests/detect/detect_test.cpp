@@ -279,8 +279,9 @@ TEST(Detect, FarRingsOffTheirCoarseEllipseAreTriedAgainAboutTheEdgeFound) {
 // pixels off; the outer edge's window then takes the clutter's edges, and the fit fails. The ellipse
 // fitted to the ring's own profile on rays from the centre (a step up with the inner edge's step
 // down at the standard's ratio) is tried once more (docs/detect.md, "A try about the ring's
-// profile"). Measured on these 180 views (clutter seeds the probe that shaped it never saw): 161
-// found, 138 without.
+// profile"). Measured on these 180 views (clutter seeds the probe that shaped it never saw): 176
+// found, 165 without. (161 and 138 when level 0's small block was taken only for rings under 16 px:
+// the next test's change finds most of the same rings, at yaw 60.)
 TEST(Detect, OffAxisRingsOverClutterAreTriedAgainAboutTheirOwnProfile) {
   Scene s;
   qrl::detect::Options off;
@@ -291,7 +292,22 @@ TEST(Detect, OffAxisRingsOverClutterAreTriedAgainAboutTheirOwnProfile) {
     with += found_over_clutter(s, views, clutter_seed, 377);
     without += found_over_clutter(s, views, clutter_seed, 377, off);
   }
-  EXPECT_GE(with, without + 12) << with << " of 180 found, " << without << " without the try";
+  EXPECT_GE(with, 170) << with << " of 180 found, " << without << " without the try";
+  EXPECT_GE(with, without + 8) << with << " of 180 found, " << without << " without the try";
+}
+
+// At yaw 60 over clutter, 4.5-6.3 m away, the ring (20-27 px along its major axis, a pixel thin at
+// the ends of its minor axis) breaks at the 113 px block's threshold, whose mean takes in the dark
+// clutter around; the 33 px block keeps it a closed ellipse. That block's contours are taken over
+// the whole of level 0's size range, not only for the small rings it was sized for (docs/detect.md,
+// "Far rings over clutter"). Measured on these 240 views: 226 found, 203 when its contours were
+// taken only up to 16 px.
+TEST(Detect, OffAxisRingsOverClutterKeepTheSmallBlocksContourAtAnySize) {
+  Scene s;
+  int found = 0;
+  for (std::uint64_t clutter_seed : {9000, 9100, 9200})
+    found += found_over_clutter(s, {{60, 4.5}, {60, 5.0}, {60, 5.6}, {60, 6.3}}, clutter_seed, 477);
+  EXPECT_GE(found, 218) << found << " of 240 found";
 }
 
 // 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
