@@ -54,6 +54,12 @@ struct Options {
   // 7000 landmark images found (one frame lost), no false detection more; costs 1-8% (0.1-0.7 ms)
   // on a 640x480 frame over clutter with noise 4, nothing measurable on a sharp one.
   bool ring_profile_retry = true;
+  // A candidate whose outer edge, measured again in a window reaching 0.35 of its radius outside the
+  // fitted ellipse, swings 4 times about it by more than 0.08 of the radius is a square border's (an
+  // AprilTag's, blurred: the fit's narrow window took only the sides' points, the corners lie
+  // outside it) and is rejected (docs/detect.md, "A square border's corners"). In the detector sweep
+  // (seeds 2, 3, 5) 7 of our 8 detections in the 3 x 7000 AprilTag images were such borders.
+  bool reject_square_borders = true;
   // step 2
   // A frame whose fitted corners' unforeshortened side (the longer pair of opposite sides' mean) is
   // under min_frame_side_px is reported only where its pose is within max_frontal_tilt of frontal

@@ -47,6 +47,12 @@ constexpr double kVoteEdgeWindow = 0.45;
 // 0.29 px; QR finder patterns passing as rings close up: 0.41-0.60 px (0.021-0.026 r).
 constexpr double kMaxFourfoldPx = 0.35;
 constexpr double kMaxFourfoldRel = 0.015;
+// The same on corner_window_points(), relative to the ring's mean radius R, and in px. Measured on
+// 1216 ring candidates at landmarks (the detector sweep's scenes, seed 7, 2 images a cell): at most
+// 0.063 R, 0.03 R at the 99th percentile; on the AprilTag borders that reached the frame stage in
+// the tag images of the sweeps (seeds 2, 3, 5): 0.11-0.15 R.
+constexpr double kMaxCornerFourfoldRel = 0.08;
+constexpr double kMaxCornerFourfoldPx = 0.5;
 
 // From pyramid level coordinates to full resolution: cv::pyrDown's pixel i is the Gaussian centred on
 // the finer level's pixel 2i, so a level's coordinates scale by 2^L about pixel 0 (not about the
@@ -227,6 +233,50 @@ double fourfold_residual(const Ellipse& e, const std::vector<Eigen::Vector2d>& p
   }
   const Eigen::Vector3d h = AtA.ldlt().solve(Atr);
   return std::hypot(h[1], h[2]);
+}
+
+// The outer edge measured again about the fitted ellipse e (mean radius R), out to kCornerWindowOut R
+// outside it: the corners of a square border (an AprilTag's) lie up to (sqrt 2 - 1) R outside the
+// ellipse through its sides, beyond the fit's narrow window, so the fit's inliers are the sides'
+// points alone. At each sample the edge is taken in the fit's window (+- `narrow` px) where one at
+// least kCornerMinStrength times as strong as the median there is found, else the strongest step from there
+// out to kCornerWindowOut R: a square's corners are found, and their 4-fold residual is 0.11-0.15 R, while a
+// ring keeps its own edge where it has one (also against a dark board behind it, whose square edge
+// beyond the thin margin can be the stronger step). Samples whose window runs out of the image are
+// not measured.
+constexpr double kCornerWindowOut = 0.35;
+constexpr double kCornerMinStrength = 0.7;
+std::vector<Eigen::Vector2d> corner_window_points(const cv::Mat& gray, const Ellipse& e, double narrow) {
+  const double R = 0.5 * (e.semi_major + e.semi_minor);
+  const double far = std::max(narrow, kCornerWindowOut * R);
+  const int n = edge_samples(e);
+  struct Sample {
+    Eigen::Vector2d p, nrm;
+    std::optional<EdgeHit> hit;
+  };
+  std::vector<Sample> samples;
+  samples.reserve(n);
+  std::vector<double> strengths;
+  EllipseWalk walk(e, n);
+  for (int i = 0; i < n; ++i) {
+    Sample sm;
+    sm.p = walk.next(&sm.nrm);
+    if (!in_image(gray, sm.p - narrow * sm.nrm) || !in_image(gray, sm.p + far * sm.nrm)) continue;
+    sm.hit = find_edge(gray, sm.p, sm.nrm, -narrow, narrow, 0.5);
+    if (sm.hit) strengths.push_back(sm.hit->strength);
+    samples.push_back(sm);
+  }
+  std::vector<Eigen::Vector2d> pts;
+  if (strengths.empty()) return pts;
+  std::nth_element(strengths.begin(), strengths.begin() + static_cast<std::ptrdiff_t>(strengths.size() / 2),
+                   strengths.end());
+  const double min_strength = std::max(4.0, kCornerMinStrength * strengths[strengths.size() / 2]);
+  for (const Sample& sm : samples) {
+    std::optional<EdgeHit> hit = sm.hit;
+    if (!hit || hit->strength < min_strength) hit = find_edge(gray, sm.p, sm.nrm, narrow, far, 0.5);
+    if (hit && hit->strength >= min_strength) pts.push_back(sm.p + hit->s * sm.nrm);
+  }
+  return pts;
 }
 
 // Fraction of the angles (rays from the centre) at which the ring band [0.88, 0.97] is darker than
@@ -652,6 +702,21 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     if (const double a4 = fourfold_residual(rc.outer, rc.outer_edge); a4 > std::max(kMaxFourfoldPx, kMaxFourfoldRel * 0.5 * (rc.outer.semi_major + rc.outer.semi_minor))) {
       reject(rc.outer.center, "rings: the outer edge is a rounded square (a QR finder pattern): 4-fold residual " +
                                   std::to_string(a4).substr(0, 4) + " px");
+      continue;
+    }
+    // And a square border's corners, outside the fit's window (an AprilTag's black border, blurred,
+    // is an ellipse through its rounded sides, its data cells a lighter band with a dark core).
+    if (const double a4 =
+            options.reject_square_borders
+                ? fourfold_residual(rc.outer,
+                                    corner_window_points(gray, rc.outer, std::clamp(0.25 * width, 1.0, 2.5)))
+                : 0.0;
+        a4 > std::max(kMaxCornerFourfoldPx,
+                      kMaxCornerFourfoldRel * 0.5 * (rc.outer.semi_major + rc.outer.semi_minor))) {
+      reject(rc.outer.center,
+             "rings: the outer edge is a square's, its corners outside the ellipse (an AprilTag's "
+             "border): 4-fold residual " +
+                 std::to_string(a4).substr(0, 4) + " px in a wide window");
       continue;
     }
     // Radial profile: ring band dark, band inside it lighter (filled discs and blobs fail here).

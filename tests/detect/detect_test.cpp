@@ -586,7 +586,9 @@ cv::Mat tag_like_background(double cx, double cy, double side_px, double angle_d
 // sides), and its frame is not found. A landmark's ring of that size always has its frame found, so
 // such a ring is not reported (Options::max_frameless_ring_px; docs/detect.md, "A ring without its
 // frame"). The 16 scenes are those of 1000 random ones (side 40-50 px, any turn, 2 px of blur, noise 2)
-// that a ring passed at the rings' stage without the rule (6 more reached the frame, and still do).
+// that a ring passed at the rings' stage without the rule (6 more reached the frame). Most of them
+// are now rejected at the rings' stage already, by their corners (Options::reject_square_borders,
+// next test): that test is off here, so that these scenes still test this rule.
 TEST(Detect, AnAprilTagsBorderIsNotARingWithoutItsFrame) {
   Scene s;
   struct TagScene {
@@ -622,6 +624,7 @@ TEST(Detect, AnAprilTagsBorderIsNotARingWithoutItsFrame) {
         qrl::imaging::render(s.cam, std::span<const qrl::imaging::SceneLandmark>{}, opt).image;
     qrl::detect::Options every_ring;
     every_ring.max_frameless_ring_px = 0;
+    every_ring.reject_square_borders = false;
     bool ring = false;
     for (const auto& lm : qrl::detect::detect(img, s.cam, every_ring).landmarks) {
       // (The square's ring: its centre, at the rings' stage, its semi-minor axis about half the side.)
@@ -631,6 +634,7 @@ TEST(Detect, AnAprilTagsBorderIsNotARingWithoutItsFrame) {
     without_rule += ring;
     qrl::detect::Options o;
     o.keep_rejected = true;
+    o.reject_square_borders = false;
     const auto d = qrl::detect::detect(img, s.cam, o);
     EXPECT_EQ(d.landmarks.size(), 0u) << "scene " << t.seed;
     if (ring) {
@@ -646,6 +650,59 @@ TEST(Detect, AnAprilTagsBorderIsNotARingWithoutItsFrame) {
   qrl::detect::Options bad;
   bad.max_frameless_ring_px = 2;
   EXPECT_NE(bad.validate().find("max_frameless_ring_px"), std::string::npos);
+}
+
+// The AprilTag borders that pass every other test of the ring stage reach the frame stage too (their
+// data cells give a square inside, the border a notch). Their corners give them away: the outer edge
+// measured again in a window reaching 0.35 of the radius outside the fitted ellipse swings 4 times
+// about it by 0.11-0.15 of the radius (a ring's: at most 0.062 in the detector sweep's scenes). The 7
+// scenes are those of 2 x 1500 random ones (side 30-50 px, any turn, 1 or 2 px of blur, noise 2) in
+// which the detector found a landmark at the tag without the test (docs/detect.md, "A square border's
+// corners"); with it, none of the 3000.
+TEST(Detect, AnAprilTagsBorderIsRejectedByItsCorners) {
+  Scene s;
+  struct TagScene {
+    double cx, cy, side, angle;
+    std::uint64_t bits;
+    int seed;
+    double blur;
+  };
+  const TagScene scenes[] = {{276.4620, 216.0759, 32.1820, 59.1753, 0xebfa7bd5c, 593, 1.0},
+                             {170.3737, 209.9464, 43.4777, 33.5661, 0x33ab70fdb, 822, 1.0},
+                             {133.1683, 156.3010, 41.2151, 56.2210, 0x51e4edc5f, 830, 1.0},
+                             {531.5007, 287.3370, 47.4260, 6.4670, 0xd1229744e, 99, 2.0},
+                             {226.9669, 368.8896, 48.0224, 38.1944, 0x3b59e9155, 187, 2.0},
+                             {225.8894, 192.2030, 30.1703, 37.9850, 0x12f9f5c9d, 547, 2.0},
+                             {131.0877, 210.0347, 45.7726, 71.2220, 0x6faaeddce, 1304, 2.0}};
+  int without_test = 0;
+  for (const auto& t : scenes) {
+    qrl::imaging::RenderOptions opt;
+    opt.background = qrl::imaging::Background::Image;
+    opt.background_image = tag_like_background(t.cx, t.cy, t.side, t.angle, t.bits);
+    opt.defocus_sigma_px = t.blur;
+    opt.noise_sigma = 2;
+    opt.seed = static_cast<std::uint64_t>(t.seed);
+    const cv::Mat img =
+        qrl::imaging::render(s.cam, std::span<const qrl::imaging::SceneLandmark>{}, opt).image;
+    const auto at_tag = [&](const qrl::detect::Landmark& lm) {
+      return (lm.ring_center_px - Eigen::Vector2d(t.cx, t.cy)).norm() < 0.3 * t.side;
+    };
+    qrl::detect::Options off;
+    off.reject_square_borders = false;
+    const auto d_off = qrl::detect::detect(img, s.cam, off);
+    without_test += std::any_of(d_off.landmarks.begin(), d_off.landmarks.end(), at_tag);
+    qrl::detect::Options o;
+    o.keep_rejected = true;
+    const auto d = qrl::detect::detect(img, s.cam, o);
+    EXPECT_EQ(d.landmarks.size(), 0u) << "scene " << t.seed;
+    EXPECT_TRUE(std::any_of(d.rejected.begin(), d.rejected.end(),
+                            [&](const qrl::detect::Rejected& r) {
+                              return (r.where - Eigen::Vector2d(t.cx, t.cy)).norm() < 0.3 * t.side &&
+                                     r.reason.rfind("rings: the outer edge is a square's", 0) == 0;
+                            }))
+        << "scene " << t.seed;
+  }
+  EXPECT_GE(without_test, 5) << "of 7: the scenes no longer test the corners";
 }
 
 TEST(Detect, SeveralLandmarksWithLensDistortionAndNoise) {
