@@ -235,15 +235,15 @@ double fourfold_residual(const Ellipse& e, const std::vector<Eigen::Vector2d>& p
   return std::hypot(h[1], h[2]);
 }
 
-// The outer edge measured again about the fitted ellipse e (mean radius R), out to kCornerWindowOut R
-// outside it: the corners of a square border (an AprilTag's) lie up to (sqrt 2 - 1) R outside the
-// ellipse through its sides, beyond the fit's narrow window, so the fit's inliers are the sides'
-// points alone. At each sample the edge is taken in the fit's window (+- `narrow` px) where one at
-// least kCornerMinStrength times as strong as the median there is found, else the strongest step from there
-// out to kCornerWindowOut R: a square's corners are found, and their 4-fold residual is 0.11-0.15 R, while a
-// ring keeps its own edge where it has one (also against a dark board behind it, whose square edge
-// beyond the thin margin can be the stronger step). Samples whose window runs out of the image are
-// not measured.
+// The outer edge measured again about the fitted ellipse e (mean radius R), out to
+// kCornerWindowOut R outside it: the corners of a square border (an AprilTag's) lie up to
+// (sqrt 2 - 1) R outside the ellipse through its sides, beyond the fit's narrow window, so the fit's
+// inliers are the sides' points alone. At each sample the edge is taken in the fit's window
+// (+- `narrow` px) where one at least kCornerMinStrength times the median strength there is found,
+// else the strongest step from there out to kCornerWindowOut R: a square's corners are found, and
+// their 4-fold residual is 0.11-0.15 R, while a ring keeps its own edge where it has one (also
+// against a dark board behind it, whose square edge beyond the thin margin can be the stronger
+// step). Samples whose window runs out of the image are not measured.
 constexpr double kCornerWindowOut = 0.35;
 constexpr double kCornerMinStrength = 0.7;
 std::vector<Eigen::Vector2d> corner_window_points(const cv::Mat& gray, const Ellipse& e, double narrow) {
