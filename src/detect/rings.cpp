@@ -682,9 +682,11 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // pixels off (a contour from a coarse level), and a wide window then takes stray steps.
     // A window that cuts into a blurred edge's derivative peak pulls the point towards the window's
     // centre, so repeat until the ellipse stops moving (the peak is then centred in the window).
+    // (The square-border test below measures in the same window first.)
+    const double narrow_window = std::clamp(0.25 * width, 1.0, 2.5);
     for (int pass = 0; pass < 4; ++pass) {
       std::vector<Eigen::Vector2d> again =
-          edge_points(gray, *outer, true, std::clamp(0.25 * width, 1.0, 2.5), 4.0, std::numeric_limits<int>::max(), &n_samples);
+          edge_points(gray, *outer, true, narrow_window, 4.0, std::numeric_limits<int>::max(), &n_samples);
       std::vector<Eigen::Vector2d> again_inliers;
       auto refit = fit_ellipse(again, std::max(0.5, 0.05 * width), &again_inliers);
       if (!refit || n_samples < kMinInView * n_all || refit->points < 0.65 * n_samples) break;
@@ -708,8 +710,7 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
     // is an ellipse through its rounded sides, its data cells a lighter band with a dark core).
     if (const double a4 =
             options.reject_square_borders
-                ? fourfold_residual(rc.outer,
-                                    corner_window_points(gray, rc.outer, std::clamp(0.25 * width, 1.0, 2.5)))
+                ? fourfold_residual(rc.outer, corner_window_points(gray, rc.outer, narrow_window))
                 : 0.0;
         a4 > std::max(kMaxCornerFourfoldPx,
                       kMaxCornerFourfoldRel * 0.5 * (rc.outer.semi_major + rc.outer.semi_minor))) {

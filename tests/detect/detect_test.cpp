@@ -655,7 +655,7 @@ TEST(Detect, AnAprilTagsBorderIsNotARingWithoutItsFrame) {
 // The AprilTag borders that pass every other test of the ring stage reach the frame stage too (their
 // data cells give a square inside, the border a notch). Their corners give them away: the outer edge
 // measured again in a window reaching 0.35 of the radius outside the fitted ellipse swings 4 times
-// about it by 0.11-0.15 of the radius (a ring's: at most 0.062 in the detector sweep's scenes). The 7
+// about it by 0.11-0.15 of the radius (a ring's: at most 0.063 in the detector sweep's scenes). The 7
 // scenes are those of 2 x 1500 random ones (side 30-50 px, any turn, 1 or 2 px of blur, noise 2) in
 // which the detector found a landmark at the tag without the test (docs/detect.md, "A square border's
 // corners"); with it, none of the 3000.
