@@ -60,6 +60,13 @@ struct Options {
   // outside it) and is rejected (docs/detect.md, "A square border's corners"). In the detector sweep
   // (seeds 2, 3, 5) 7 of our 8 detections in the 3 x 7000 AprilTag images were such borders.
   bool reject_square_borders = true;
+  // Level 0 also gives candidates from the ring as thin dark arcs (a black-hat of the smoothed image,
+  // thresholded): off-axis over clutter far away the ring, a pixel or two across its minor axis,
+  // merges at every threshold with the frame inside it and the clutter outside, and no contour is
+  // its own; the black-hat keeps the thin ring apart from broad dark clutter (docs/detect.md,
+  // "Thin dark arcs"). In the detector sweep (seeds 2, 3, 5) 8 / 12 / 14 more of 7000 landmark images
+  // found, none lost, no false detection more; costs about 0.4-0.5 ms (5%) a landmark image.
+  bool ring_arcs = true;
   // step 2
   // A frame whose fitted corners' unforeshortened side (the longer pair of opposite sides' mean) is
   // under min_frame_side_px is reported only where its pose is within max_frontal_tilt of frontal

@@ -3,10 +3,11 @@
 // A Gaussian pyramid makes the search scale-free: at each level a mean-adaptive threshold (block
 // sized to the rings searched at that level) and the outer contours of dark components give ellipse
 // candidates whose outer radius is 7-56 px at that level (from 2.5 px at full resolution); level 1
-// also votes for circles of 6-20 px (full resolution), for far rings that no contour isolates. Each
-// candidate is then refined on the full-resolution image: sub-pixel edge points along the normals of
-// the outer and inner edges, robust ellipse fits, a radial-profile test (dark ring, lighter band
-// inside it) that rejects filled discs and clutter, and the perspective-corrected centre.
+// also votes for circles of 6-20 px (full resolution) and level 0 looks for thin dark arcs (a
+// black-hat), for far rings that no contour isolates. Each candidate is then refined on the
+// full-resolution image: sub-pixel edge points along the normals of the outer and inner edges,
+// robust ellipse fits, a radial-profile test (dark ring, lighter band inside it) that rejects filled
+// discs and clutter, and the perspective-corrected centre.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -42,6 +43,14 @@ constexpr size_t kVoteCandidates = 10;
 constexpr double kVoteScales[] = {0.8, 0.9, 1.0, 1.1, 1.2};
 // The outer edge's search window about a voted circle, as a fraction of its radius.
 constexpr double kVoteEdgeWindow = 0.45;
+// The thin dark arcs at level 0 (Options::ring_arcs): the black-hat's square element (px), the
+// black-hat's threshold (grey levels), the fewest contour points of an arc, and the outer radii
+// (px, full resolution) searched: a ring a few pixels across at the ends of its minor axis.
+constexpr int kArcElement = 5;
+constexpr double kArcThreshold = 16;
+constexpr std::size_t kArcMinPoints = 24;
+constexpr double kArcMinRadius = 12.0;
+constexpr double kArcMaxRadius = 48.0;
 // The largest 4-fold residual of a ring's outer edge: px, and relative to its radius. Measured on
 // 953 true rings of 16-28 px (4.5-7.5 m, blur 0-2, noise 0-8, flat and clutter, yaw 0-70): at most
 // 0.29 px; QR finder patterns passing as rings close up: 0.41-0.60 px (0.021-0.026 r).
@@ -341,7 +350,8 @@ struct Coarse {
   int level;
   bool hole = false;   // from a hole's contour (scaled by the standard's ratio)
   bool retry = false;  // a retry (smaller, or a second try) of a candidate whose outer edge failed
-  bool vote = false;   // from level 1's circle vote, tried after every contour's candidate
+  bool vote =
+      false;  // from level 1's circle vote or level 0's thin arcs: tried after every contour's candidate
   bool recentred = false;  // a second try of a failed candidate (recentre_rings, ring_profile_retry)
 };
 
@@ -460,6 +470,40 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
       cv::GaussianBlur(gray, scratch.smoothed, cv::Size(3, 3), 0.8);
       level = scratch.smoothed;
     }
+    // Thin dark arcs (Options::ring_arcs): the black-hat (closing minus image) is high on dark
+    // structures narrower than its element and low on broad dark clutter, so a far off-axis ring
+    // stays apart from the clutter around it and the frame inside it, as one or two arcs where it is
+    // thinnest. The centre line of an arc's pixels (its contour runs along both sides) is an
+    // ellipse at the ring's mid radius, tried after the contours' candidates.
+    if (L == 0 && options.ring_arcs && !skipped(0, kArcMinRadius, kArcMaxRadius)) {
+      cv::Mat &bh = scratch.bin, &closed = scratch.mean;
+      const cv::Mat element = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(kArcElement, kArcElement));
+      cv::morphologyEx(scratch.smoothed, closed, cv::MORPH_CLOSE, element);
+      cv::subtract(closed, scratch.smoothed, bh);
+      cv::threshold(bh, bh, kArcThreshold, 255, cv::THRESH_BINARY);
+      std::vector<std::vector<cv::Point>> arcs;
+      cv::findContours(bh, arcs, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+      const double mid = 0.5 * (1 + ratio);  // the ring's mid radius / its outer radius
+      std::vector<Eigen::Vector2d> pts;
+      for (const auto& c : arcs) {
+        if (c.size() < kArcMinPoints) continue;
+        const cv::Rect box = cv::boundingRect(c);
+        if (std::max(box.width, box.height) < kArcMinRadius * mid) continue;
+        pts.clear();
+        for (const cv::Point& q : c) pts.emplace_back(q.x, q.y);
+        const auto arc = fit_ellipse(pts, 2.0);
+        if (!arc || arc->points < 0.8 * static_cast<double>(c.size()) ||
+            arc->semi_minor < 0.2 * arc->semi_major)
+          continue;
+        Ellipse e = *arc;
+        e.semi_major /= mid;
+        e.semi_minor /= mid;
+        if (e.semi_major < kArcMinRadius || e.semi_major > kArcMaxRadius || !searched_size(e)) continue;
+        // (The arc must not be the whole of its ellipse's size: its box spans at least a third of it.)
+        if (std::max(box.width, box.height) < 0.66 * mid * e.semi_minor) continue;
+        coarse.push_back({e, 0, false, false, true});
+      }
+    }
     // Level 0 is thresholded twice: with the level's block, and with a block sized for the small
     // rings (under kSmallRingRadius px), which only level 0 sees. Far away (5-12 m) the large
     // block's mean takes in clutter 50 px away and calls a grey surround dark, and the small
@@ -554,8 +598,8 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
   // the same ring seen at another pyramid level: the refinement converges to the same ellipse from
   // either start) is part of it and needs no refinement (the final passes below still merge and
   // order what was refined).
-  // The circle vote's candidates come last: a ring that a contour found skips them (they lie inside
-  // it), and they cannot displace a contour's refinement.
+  // The circle vote's and the thin arcs' candidates come last: a ring that a contour found skips them
+  // (they lie inside it), and they cannot displace a contour's refinement.
   std::stable_sort(coarse.begin(), coarse.end(), [](const Coarse& a, const Coarse& b) {
     return a.vote != b.vote ? !a.vote : a.e.semi_major > b.e.semi_major;
   });

@@ -310,6 +310,25 @@ TEST(Detect, OffAxisRingsOverClutterKeepTheSmallBlocksContourAtAnySize) {
   EXPECT_GE(found, 218) << found << " of 240 found";
 }
 
+// At yaw 60-70 over clutter 3.6-6.3 m away the ring is a pixel or two across the ends of its minor
+// axis, and at every threshold it merges with the frame inside it and the dark clutter outside: no
+// contour is its own. The black-hat of level 0 keeps it as one or two thin dark arcs, whose ellipse
+// is a candidate (docs/detect.md, "Thin dark arcs"). Measured on these 240 views: 204 found, 190
+// without the arcs.
+TEST(Detect, OffAxisRingsOverClutterAreFoundAsThinDarkArcs) {
+  Scene s;
+  qrl::detect::Options off;
+  off.ring_arcs = false;
+  int with = 0, without = 0;
+  for (std::uint64_t clutter_seed : {6000, 7000, 8000}) {
+    const auto views = {std::pair{70.0, 3.6}, {70.0, 4.0}, {70.0, 4.5}, {60.0, 6.3}};
+    with += found_over_clutter(s, views, clutter_seed, clutter_seed + 500);
+    without += found_over_clutter(s, views, clutter_seed, clutter_seed + 500, off);
+  }
+  std::printf("thin dark arcs: %d of 240 found, %d without\n", with, without);
+  EXPECT_GE(with, without + 8) << with << " of 160 found, " << without << " without the arcs";
+}
+
 // 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
 // foreshortened sides): the edge just behind each truncates its edge's derivative peak, whose
 // centroid then pulls the frame's sides outward and the ring's outer edge inward by 0.1-0.5 px, and
