@@ -350,8 +350,7 @@ struct Coarse {
   int level;
   bool hole = false;   // from a hole's contour (scaled by the standard's ratio)
   bool retry = false;  // a retry (smaller, or a second try) of a candidate whose outer edge failed
-  bool vote =
-      false;  // from level 1's circle vote or level 0's thin arcs: tried after every contour's candidate
+  bool vote = false;   // level 1's circle vote or level 0's thin arcs: tried after the contours
   bool recentred = false;  // a second try of a failed candidate (recentre_rings, ring_profile_retry)
 };
 
@@ -499,7 +498,8 @@ std::vector<RingCandidate> find_rings(const cv::Mat& gray, const Options& option
         e.semi_major /= mid;
         e.semi_minor /= mid;
         if (e.semi_major < kArcMinRadius || e.semi_major > kArcMaxRadius || !searched_size(e)) continue;
-        // (The arc must not be the whole of its ellipse's size: its box spans at least a third of it.)
+        // (An arc much shorter than its ellipse fixes it poorly: its box spans at least a third of the
+        // ellipse's minor axis.)
         if (std::max(box.width, box.height) < 0.66 * mid * e.semi_minor) continue;
         coarse.push_back({e, 0, false, false, true});
       }

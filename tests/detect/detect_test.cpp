@@ -326,7 +326,7 @@ TEST(Detect, OffAxisRingsOverClutterAreFoundAsThinDarkArcs) {
     without += found_over_clutter(s, views, clutter_seed, clutter_seed + 500, off);
   }
   std::printf("thin dark arcs: %d of 240 found, %d without\n", with, without);
-  EXPECT_GE(with, without + 8) << with << " of 160 found, " << without << " without the arcs";
+  EXPECT_GE(with, without + 8) << with << " of 240 found, " << without << " without the arcs";
 }
 
 // 4.5 m away the frame's 8 mm stroke and the ring's 8.5 mm margin are 1.5 px wide (less across the
